@@ -1,0 +1,8 @@
+//! The `body-agent` binary (not yet implemented: it exits with an error).
+
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    eprintln!("body-agent: not implemented yet");
+    ExitCode::from(2)
+}

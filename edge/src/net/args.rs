@@ -1,0 +1,605 @@
+//! The Zenoh command-line flags every newheel binary shares, and how they
+//! become a [`zenoh::Config`].
+//!
+//! [`ZenohArgs`] mirrors the `CommonArgs` of Zenoh's own examples
+//! (`-c/--config`, `--mode`, `-e/--connect`, `-l/--listen`, `--cfg`) with
+//! one deliberate difference: **multicast scouting is off unless
+//! `--multicast` is given**, and every default endpoint is on the IPv4
+//! loopback interface. Nothing here ever defaults to `[::]`, `0.0.0.0` or a
+//! multicast group.
+//!
+//! # How the configuration is layered
+//!
+//! [`ZenohArgs::to_config`] builds the configuration in this order, each
+//! step overriding the previous one:
+//!
+//! 1. The base: the JSON5 file given with `--config`, or Zenoh's built-in
+//!    defaults.
+//! 2. newheel's defaults, **only when no config file is given** (a file is
+//!    taken to say what its author wants):
+//!    - `mode`: `peer`;
+//!    - `connect/endpoints`: `tcp/127.0.0.1:7447` in peer and client mode
+//!      (unless the process itself listens there), nothing in router mode;
+//!    - `listen/endpoints`: `tcp/127.0.0.1:0` (an ephemeral port) in peer
+//!      mode, `tcp/127.0.0.1:7447` in router mode, nothing in client mode;
+//!    - `connect/timeout_ms`, `connect/exit_on_failure`, `connect/retry`:
+//!      peers and routers never fail to open because the endpoint they
+//!      connect to is not up yet; they keep retrying in the background
+//!      (every 250 ms at first, backing off to every 2 s). A client, which
+//!      is useless without its router, retries for 10 s and then fails;
+//!    - `scouting/gossip`: enabled, single hop (see below);
+//!    - `adminspace`: enabled, read-only, so that
+//!      [`listening_locators`](super::listening_locators) can read the real
+//!      listening port back.
+//!
+//!    With a config file, one default still applies: if the file leaves
+//!    `listen/endpoints` at Zenoh's built-in value (`tcp/[::]:7447` for
+//!    routers, `tcp/[::]:0` for peers, i.e. every interface), it is replaced
+//!    by the loopback defaults above.
+//! 3. The explicit flags: `--mode`, `--connect`, `--listen`.
+//! 4. `scouting/multicast/enabled`, always set from `--multicast` (false by
+//!    default), even over a config file: Zenoh's own default is `true`,
+//!    which a file that does not mention scouting would silently inherit.
+//! 5. The raw `--cfg KEY:VALUE` overrides, in the order given. They are the
+//!    escape hatch and win over everything, multicast included.
+//!
+//! # Why gossip stays on
+//!
+//! With multicast off, Zenoh 1.x peers only know the endpoints they were
+//! told to connect to. When many peers connect to one listener, they learn
+//! of each other through *gossip*: the listener forwards each newcomer's
+//! locators to the peers it already has, and they connect directly
+//! ("autoconnect"), forming the full mesh that peer-to-peer routing needs
+//! (a peer does not forward data between two other peers). The locators
+//! gossiped are the ones each peer listens on; since the defaults listen on
+//! `127.0.0.1` only, only loopback addresses are ever advertised. One hop
+//! (`multihop: false`) suffices because everyone connects to the same
+//! listener, and keeps the scouting traffic low.
+
+use std::path::PathBuf;
+
+use zenoh::Config;
+
+use super::NetError;
+
+/// The endpoint peers and clients connect to when nothing else is said,
+/// and the one a router listens on: the conventional Zenoh port on the
+/// loopback interface.
+pub const DEFAULT_ROUTER_ENDPOINT: &str = "tcp/127.0.0.1:7447";
+
+/// The endpoint a peer listens on when nothing else is said: an ephemeral
+/// port chosen by the OS, on the loopback interface only.
+pub const DEFAULT_PEER_LISTEN_ENDPOINT: &str = "tcp/127.0.0.1:0";
+
+/// First delay before retrying a failed connection, ms.
+const CONNECT_RETRY_INIT_MS: u32 = 250;
+/// Longest delay between two connection attempts, ms.
+const CONNECT_RETRY_MAX_MS: u32 = 2_000;
+/// How long a client keeps trying to reach its router before giving up, ms.
+const CLIENT_CONNECT_TIMEOUT_MS: u32 = 10_000;
+
+/// The role a Zenoh session plays in the network.
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum Mode {
+    /// Talks directly to other peers (forming a mesh) and to routers.
+    #[default]
+    Peer,
+    /// Talks only through one router; does not listen.
+    Client,
+    /// Routes for clients and peers; listens on the well-known port.
+    Router,
+}
+
+impl Mode {
+    /// The name Zenoh uses for this mode in its configuration.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Mode::Peer => "peer",
+            Mode::Client => "client",
+            Mode::Router => "router",
+        }
+    }
+}
+
+impl std::fmt::Display for Mode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// The Zenoh flags shared by every newheel binary; `#[command(flatten)]`
+/// it into the binary's own `clap::Parser`.
+///
+/// See the [module documentation](self) for how these flags, a config
+/// file and newheel's loopback-only defaults combine.
+#[derive(clap::Args, Debug, Clone, Default, PartialEq, Eq)]
+#[command(next_help_heading = "Zenoh")]
+pub struct ZenohArgs {
+    /// A Zenoh configuration file (JSON5).
+    ///
+    /// When given, its connect and listen endpoints are used instead of
+    /// newheel's loopback defaults (unless it leaves `listen/endpoints` at
+    /// Zenoh's every-interface default, which is replaced by loopback).
+    /// The file cannot turn multicast scouting on: use --multicast.
+    #[arg(short = 'c', long = "config", value_name = "FILE")]
+    pub config: Option<PathBuf>,
+
+    /// The Zenoh session mode [default: peer].
+    ///
+    /// Overrides the mode of a config file. A peer talks to other peers
+    /// directly, a client only through its router, a router routes for
+    /// everyone and listens on tcp/127.0.0.1:7447 by default.
+    #[arg(long = "mode", value_enum, value_name = "MODE")]
+    pub mode: Option<Mode>,
+
+    /// An endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable).
+    ///
+    /// Default, without a config file: tcp/127.0.0.1:7447 in peer and
+    /// client mode (skipped if this process itself listens there), none in
+    /// router mode. A peer or router starts even if the endpoint is not up
+    /// yet and keeps retrying in the background (first after 250 ms, then
+    /// backing off to every 2 s); a client gives up after 10 s.
+    #[arg(short = 'e', long = "connect", value_name = "ENDPOINT")]
+    pub connect: Vec<String>,
+
+    /// An endpoint to listen on, e.g. tcp/127.0.0.1:7448 (repeatable).
+    ///
+    /// Default, without a config file: tcp/127.0.0.1:0 (a port chosen by
+    /// the OS) in peer mode, tcp/127.0.0.1:7447 in router mode, none in
+    /// client mode. Only loopback is listened on unless you say otherwise,
+    /// and only the addresses listened on are advertised to other peers.
+    /// To listen nowhere, use --cfg 'listen/endpoints:[]'.
+    #[arg(short = 'l', long = "listen", value_name = "ENDPOINT")]
+    pub listen: Vec<String>,
+
+    /// Turn multicast scouting ON (UDP 224.0.0.224:7446) [default: off].
+    ///
+    /// Off by default, whatever a config file says: newheel runs on hosts
+    /// whose only network may be loopback, and multicast discovery would
+    /// otherwise make every newheel process on the LAN join the same
+    /// robot's key space. With it off, peers find each other through the
+    /// endpoints they connect to, and gossip.
+    #[arg(long = "multicast")]
+    pub multicast: bool,
+
+    /// A raw Zenoh configuration override, KEY:VALUE (repeatable).
+    ///
+    /// KEY is a configuration path and VALUE a JSON5 value of the type that
+    /// key expects, e.g. --cfg 'transport/unicast/max_links:2' or
+    /// --cfg 'scouting/delay:100'. Applied last, in order, over everything
+    /// else (including --multicast).
+    #[arg(long = "cfg", value_name = "KEY:VALUE")]
+    pub cfg: Vec<String>,
+
+    /// When set, none of newheel's default endpoints are added: only the
+    /// `connect` and `listen` lists given are used (see
+    /// [`ZenohArgs::loopback_test`]). Not a command-line flag.
+    #[arg(skip)]
+    pub no_default_endpoints: bool,
+}
+
+impl ZenohArgs {
+    /// Arguments for tests: a peer that listens on `tcp/127.0.0.1:0` if
+    /// `listen` is true, connects to `connect` and nothing else (no default
+    /// endpoint), multicast off.
+    pub fn loopback_test(listen: bool, connect: Vec<String>) -> Self {
+        Self {
+            mode: Some(Mode::Peer),
+            connect,
+            listen: if listen {
+                vec![DEFAULT_PEER_LISTEN_ENDPOINT.to_owned()]
+            } else {
+                Vec::new()
+            },
+            no_default_endpoints: true,
+            ..Self::default()
+        }
+    }
+
+    /// The mode these arguments ask for, if a config file does not decide:
+    /// `--mode`, else peer.
+    pub fn effective_mode(&self) -> Mode {
+        self.mode.unwrap_or_default()
+    }
+
+    /// Builds the Zenoh configuration, layered as the
+    /// [module documentation](self) describes.
+    ///
+    /// # Errors
+    ///
+    /// [`NetError::ConfigFile`] if the file cannot be read or parsed,
+    /// [`NetError::ConfigValue`] if an endpoint or a `--cfg` value is
+    /// invalid, [`NetError::BadCfgArg`] if a `--cfg` is not `KEY:VALUE`.
+    pub fn to_config(&self) -> Result<Config, NetError> {
+        let mut config = match &self.config {
+            Some(path) => Config::from_file(path).map_err(|source| NetError::ConfigFile {
+                path: path.clone(),
+                source,
+            })?,
+            None => Config::default(),
+        };
+
+        if self.config.is_some() {
+            self.replace_every_interface_listen(&mut config)?;
+        } else {
+            self.apply_defaults(&mut config)?;
+        }
+
+        if let Some(mode) = self.mode {
+            insert(&mut config, "mode", &json_string(mode.as_str()))?;
+        }
+        if !self.connect.is_empty() {
+            insert(&mut config, "connect/endpoints", &json_list(&self.connect))?;
+        }
+        if !self.listen.is_empty() {
+            insert(&mut config, "listen/endpoints", &json_list(&self.listen))?;
+        }
+
+        let multicast = if self.multicast { "true" } else { "false" };
+        insert(&mut config, "scouting/multicast/enabled", multicast)?;
+
+        for arg in &self.cfg {
+            let (key, value) = arg
+                .split_once(':')
+                .filter(|(key, value)| !key.trim().is_empty() && !value.trim().is_empty())
+                .ok_or_else(|| NetError::BadCfgArg { arg: arg.clone() })?;
+            insert(&mut config, key.trim(), value.trim())?;
+        }
+        Ok(config)
+    }
+
+    /// Step 2 of the layering, without a config file.
+    fn apply_defaults(&self, config: &mut Config) -> Result<(), NetError> {
+        let mode = self.effective_mode();
+        insert(config, "mode", &json_string(mode.as_str()))?;
+
+        // Always written, even when empty: Zenoh's own listen default is
+        // every interface.
+        let listen: Vec<String> = if !self.listen.is_empty() {
+            self.listen.clone()
+        } else if self.no_default_endpoints {
+            Vec::new()
+        } else {
+            match mode {
+                Mode::Peer => vec![DEFAULT_PEER_LISTEN_ENDPOINT.to_owned()],
+                Mode::Router => vec![DEFAULT_ROUTER_ENDPOINT.to_owned()],
+                Mode::Client => Vec::new(),
+            }
+        };
+        insert(config, "listen/endpoints", &json_list(&listen))?;
+
+        let connect: Vec<String> = if !self.connect.is_empty() {
+            self.connect.clone()
+        } else if self.no_default_endpoints || mode == Mode::Router {
+            Vec::new()
+        } else if listen.iter().any(|l| l == DEFAULT_ROUTER_ENDPOINT) {
+            // This process is the one the others connect to.
+            Vec::new()
+        } else {
+            vec![DEFAULT_ROUTER_ENDPOINT.to_owned()]
+        };
+        insert(config, "connect/endpoints", &json_list(&connect))?;
+
+        // -1: no global deadline. Peers and routers then connect in the
+        // background when exit_on_failure is false, so `open` does not
+        // wait for (or fail on) an endpoint that is not up yet.
+        insert(
+            config,
+            "connect/timeout_ms",
+            &format!("{{ router: -1, peer: -1, client: {CLIENT_CONNECT_TIMEOUT_MS} }}"),
+        )?;
+        insert(
+            config,
+            "connect/exit_on_failure",
+            "{ router: false, peer: false, client: true }",
+        )?;
+        insert(
+            config,
+            "connect/retry",
+            &format!(
+                "{{ period_init_ms: {CONNECT_RETRY_INIT_MS}, \
+                 period_max_ms: {CONNECT_RETRY_MAX_MS}, period_increase_factor: 2 }}"
+            ),
+        )?;
+
+        insert(config, "scouting/gossip/enabled", "true")?;
+        insert(config, "scouting/gossip/multihop", "false")?;
+
+        insert(config, "adminspace/enabled", "true")?;
+        insert(
+            config,
+            "adminspace/permissions",
+            "{ read: true, write: false }",
+        )?;
+        Ok(())
+    }
+
+    /// With a config file: replaces a `listen/endpoints` left at Zenoh's
+    /// every-interface default by newheel's loopback defaults.
+    fn replace_every_interface_listen(&self, config: &mut Config) -> Result<(), NetError> {
+        if !self.listen.is_empty() {
+            return Ok(());
+        }
+        let ours = config.get_json("listen/endpoints").ok();
+        let zenohs = Config::default().get_json("listen/endpoints").ok();
+        if ours.is_some() && ours == zenohs {
+            tracing::debug!(
+                "config file leaves listen/endpoints at Zenoh's every-interface default; \
+                 using loopback instead"
+            );
+            insert(
+                config,
+                "listen/endpoints",
+                &format!(
+                    "{{ router: [{}], peer: [{}], client: [] }}",
+                    json_string(DEFAULT_ROUTER_ENDPOINT),
+                    json_string(DEFAULT_PEER_LISTEN_ENDPOINT)
+                ),
+            )?;
+        }
+        Ok(())
+    }
+}
+
+/// `config.insert_json5(key, value)`, with the key and value kept in the
+/// error.
+fn insert(config: &mut Config, key: &str, value: &str) -> Result<(), NetError> {
+    config
+        .insert_json5(key, value)
+        .map_err(|source| NetError::ConfigValue {
+            key: key.to_owned(),
+            value: value.to_owned(),
+            source,
+        })
+}
+
+/// A JSON string literal, quoted and escaped.
+fn json_string(s: &str) -> String {
+    serde_json::Value::from(s).to_string()
+}
+
+/// A JSON list of string literals.
+fn json_list(items: &[String]) -> String {
+    serde_json::Value::from(items.to_vec()).to_string()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    /// A binary with its own description.
+    #[derive(Parser, Debug)]
+    struct Cli {
+        #[command(flatten)]
+        zenoh: ZenohArgs,
+    }
+
+    fn parse(args: &[&str]) -> ZenohArgs {
+        let mut argv = vec!["test"];
+        argv.extend_from_slice(args);
+        Cli::try_parse_from(argv).unwrap().zenoh
+    }
+
+    /// The value at `key`; Zenoh's `get_json` does not descend into
+    /// mode-dependent values or free-form JSON, so the tail of the path is
+    /// followed here.
+    fn get(config: &Config, key: &str) -> serde_json::Value {
+        let parts: Vec<&str> = key.split('/').collect();
+        for split in (1..=parts.len()).rev() {
+            if let Ok(json) = config.get_json(&parts[..split].join("/")) {
+                let mut value: serde_json::Value = serde_json::from_str(&json).unwrap();
+                for part in &parts[split..] {
+                    value = value[*part].clone();
+                }
+                return value;
+            }
+        }
+        panic!("no config key {key}");
+    }
+
+    #[test]
+    fn help_documents_every_flag() {
+        use clap::CommandFactory;
+        let help = Cli::command().render_long_help().to_string();
+        for flag in [
+            "--config <FILE>",
+            "--mode <MODE>",
+            "--connect <ENDPOINT>",
+            "--listen <ENDPOINT>",
+            "--multicast",
+            "--cfg <KEY:VALUE>",
+        ] {
+            assert!(help.contains(flag), "{flag} missing from:\n{help}");
+        }
+        assert!(help.contains("tcp/127.0.0.1:7447"), "{help}");
+        assert!(!help.contains("no-default-endpoints"), "{help}");
+        // Flattening does not replace the binary's own description.
+        assert!(
+            help.starts_with("A binary with its own description"),
+            "{help}"
+        );
+        if std::env::var_os("NEWHEEL_PRINT_HELP").is_some() {
+            println!("{help}");
+        }
+    }
+
+    #[test]
+    fn defaults_are_a_loopback_peer_without_multicast() {
+        let config = parse(&[]).to_config().unwrap();
+        assert_eq!(get(&config, "mode"), "peer");
+        assert_eq!(
+            get(&config, "connect/endpoints"),
+            serde_json::json!(["tcp/127.0.0.1:7447"])
+        );
+        assert_eq!(
+            get(&config, "listen/endpoints"),
+            serde_json::json!(["tcp/127.0.0.1:0"])
+        );
+        assert_eq!(get(&config, "scouting/multicast/enabled"), false);
+        assert_eq!(get(&config, "scouting/gossip/enabled"), true);
+        assert_eq!(get(&config, "scouting/gossip/multihop"), false);
+        assert_eq!(get(&config, "adminspace/enabled"), true);
+        assert_eq!(get(&config, "adminspace/permissions/write"), false);
+        assert_eq!(get(&config, "connect/exit_on_failure/peer"), false);
+        assert_eq!(get(&config, "connect/timeout_ms/peer"), -1);
+    }
+
+    #[test]
+    fn multicast_flag_turns_multicast_on() {
+        let config = parse(&["--multicast"]).to_config().unwrap();
+        assert_eq!(get(&config, "scouting/multicast/enabled"), true);
+    }
+
+    #[test]
+    fn router_listens_on_the_well_known_port_and_connects_nowhere() {
+        let config = parse(&["--mode", "router"]).to_config().unwrap();
+        assert_eq!(get(&config, "mode"), "router");
+        assert_eq!(
+            get(&config, "listen/endpoints"),
+            serde_json::json!(["tcp/127.0.0.1:7447"])
+        );
+        assert_eq!(get(&config, "connect/endpoints"), serde_json::json!([]));
+    }
+
+    #[test]
+    fn client_does_not_listen() {
+        let config = parse(&["--mode", "client"]).to_config().unwrap();
+        assert_eq!(get(&config, "listen/endpoints"), serde_json::json!([]));
+        assert_eq!(
+            get(&config, "connect/endpoints"),
+            serde_json::json!(["tcp/127.0.0.1:7447"])
+        );
+    }
+
+    #[test]
+    fn a_peer_listening_on_the_well_known_port_does_not_connect_to_itself() {
+        let config = parse(&["-l", "tcp/127.0.0.1:7447"]).to_config().unwrap();
+        assert_eq!(get(&config, "connect/endpoints"), serde_json::json!([]));
+    }
+
+    #[test]
+    fn explicit_endpoints_replace_the_defaults_and_repeat() {
+        let args = parse(&[
+            "-e",
+            "tcp/127.0.0.1:7500",
+            "--connect",
+            "tcp/127.0.0.1:7501",
+            "-l",
+            "tcp/127.0.0.1:7502",
+        ]);
+        assert_eq!(args.connect.len(), 2);
+        let config = args.to_config().unwrap();
+        assert_eq!(
+            get(&config, "connect/endpoints"),
+            serde_json::json!(["tcp/127.0.0.1:7500", "tcp/127.0.0.1:7501"])
+        );
+        assert_eq!(
+            get(&config, "listen/endpoints"),
+            serde_json::json!(["tcp/127.0.0.1:7502"])
+        );
+    }
+
+    #[test]
+    fn cfg_overrides_apply_last() {
+        let config = parse(&[
+            "--cfg",
+            "scouting/delay:100",
+            "--cfg",
+            "listen/endpoints:[]",
+            "--cfg",
+            "metadata:{name: 'wheel-3'}",
+        ])
+        .to_config()
+        .unwrap();
+        assert_eq!(get(&config, "scouting/delay"), 100);
+        assert_eq!(get(&config, "listen/endpoints"), serde_json::json!([]));
+        assert_eq!(get(&config, "metadata/name"), "wheel-3");
+    }
+
+    #[test]
+    fn malformed_cfg_is_refused() {
+        for bad in ["scouting/delay", ":100", "scouting/delay:"] {
+            let err = parse(&["--cfg", bad]).to_config().unwrap_err();
+            assert!(matches!(err, NetError::BadCfgArg { .. }), "{bad}: {err:?}");
+        }
+        let err = parse(&["--cfg", "scouting/delay:'soon'"])
+            .to_config()
+            .unwrap_err();
+        assert!(matches!(err, NetError::ConfigValue { .. }), "{err:?}");
+    }
+
+    #[test]
+    fn bad_endpoint_is_refused_with_its_key() {
+        let err = parse(&["-e", "not an endpoint"]).to_config().unwrap_err();
+        match err {
+            NetError::ConfigValue { key, .. } => assert_eq!(key, "connect/endpoints"),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn loopback_test_args_have_no_default_endpoint() {
+        let config = ZenohArgs::loopback_test(false, vec![]).to_config().unwrap();
+        assert_eq!(get(&config, "connect/endpoints"), serde_json::json!([]));
+        assert_eq!(get(&config, "listen/endpoints"), serde_json::json!([]));
+        assert_eq!(get(&config, "scouting/multicast/enabled"), false);
+
+        let config = ZenohArgs::loopback_test(true, vec!["tcp/127.0.0.1:7600".into()])
+            .to_config()
+            .unwrap();
+        assert_eq!(
+            get(&config, "listen/endpoints"),
+            serde_json::json!(["tcp/127.0.0.1:0"])
+        );
+        assert_eq!(
+            get(&config, "connect/endpoints"),
+            serde_json::json!(["tcp/127.0.0.1:7600"])
+        );
+    }
+
+    #[test]
+    fn config_file_is_used_but_cannot_enable_multicast_or_every_interface() {
+        let path = std::env::temp_dir().join(format!(
+            "newheel-net-args-test-{}.json5",
+            std::process::id()
+        ));
+        std::fs::write(
+            &path,
+            "{ mode: 'client', connect: { endpoints: ['tcp/127.0.0.1:7999'] }, \
+             scouting: { multicast: { enabled: true } } }",
+        )
+        .unwrap();
+        let args = ZenohArgs {
+            config: Some(path.clone()),
+            ..ZenohArgs::default()
+        };
+        let config = args.to_config();
+        std::fs::remove_file(&path).unwrap();
+        let config = config.unwrap();
+        assert_eq!(get(&config, "mode"), "client");
+        assert_eq!(
+            get(&config, "connect/endpoints"),
+            serde_json::json!(["tcp/127.0.0.1:7999"])
+        );
+        assert_eq!(get(&config, "scouting/multicast/enabled"), false);
+        let listen = config.get_json("listen/endpoints").unwrap();
+        assert!(!listen.contains("[::]"), "{listen}");
+        assert!(!listen.contains("0.0.0.0"), "{listen}");
+        assert_eq!(
+            get(&config, "listen/endpoints/peer"),
+            serde_json::json!(["tcp/127.0.0.1:0"])
+        );
+    }
+
+    #[test]
+    fn missing_config_file_is_a_clear_error() {
+        let args = ZenohArgs {
+            config: Some(PathBuf::from("/nonexistent/newheel-zenoh.json5")),
+            ..ZenohArgs::default()
+        };
+        let err = args.to_config().unwrap_err();
+        assert!(matches!(err, NetError::ConfigFile { .. }), "{err:?}");
+        assert!(err.to_string().contains("/nonexistent/newheel-zenoh.json5"));
+    }
+}

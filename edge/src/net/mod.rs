@@ -1,0 +1,133 @@
+//! The Zenoh plumbing every newheel binary shares.
+//!
+//! The pure control core (the rest of this crate) knows nothing of the
+//! network; this module is the thin layer that puts it on Zenoh:
+//!
+//! - [`args`]: [`ZenohArgs`], the `-c/--config`, `--mode`, `-e/--connect`,
+//!   `-l/--listen`, `--multicast` and `--cfg` flags, and their translation
+//!   into a [`zenoh::Config`] with loopback-only defaults and multicast
+//!   scouting **off** unless asked for.
+//! - [`session`]: [`open_session`], and [`listening_locators`] to learn
+//!   where a session really listens (e.g. the port behind
+//!   `tcp/127.0.0.1:0`).
+//! - [`codec`]: payloads and encodings. [`encode_payload`] /
+//!   [`decode_sample`] / [`decode_query`] bridge the postcard and JSON codecs
+//!   of [`newheel_schemas::codec`] with Zenoh's [`ZBytes`](zenoh::bytes::ZBytes)
+//!   and [`Encoding`](zenoh::bytes::Encoding); [`query_wants_json`] reads
+//!   the `?format=json` selector parameter.
+//! - [`logging`]: [`init_logging`], `tracing` to stderr filtered by
+//!   `RUST_LOG`.
+//!
+//! Every fallible function returns [`NetError`]. Errors keep their cause
+//! as [`std::error::Error::source`]; print them with `{:#}` through
+//! `anyhow`, or walk the chain, to see Zenoh's own reason.
+//!
+//! Only Zenoh's stable API is used (no `unstable` or `internal` feature).
+
+pub mod args;
+pub mod codec;
+pub mod logging;
+pub mod session;
+
+use std::path::PathBuf;
+
+use newheel_schemas::{CodecError, MAX_PAYLOAD_BYTES};
+
+pub use args::{DEFAULT_PEER_LISTEN_ENDPOINT, DEFAULT_ROUTER_ENDPOINT, Mode, ZenohArgs};
+pub use codec::{
+    decode_payload, decode_query, decode_sample, encode_payload, encoding_for, format_of,
+    parameters_want_json, query_wants_json, reply_format,
+};
+pub use logging::init_logging;
+pub use session::{listening_locators, open_session, open_with_config};
+
+/// Why a Zenoh-side operation of newheel failed.
+#[derive(Debug, thiserror::Error)]
+pub enum NetError {
+    /// The `--config` file could not be read or is not a valid Zenoh
+    /// configuration.
+    #[error("cannot load the Zenoh config file {}", path.display())]
+    ConfigFile {
+        /// The file.
+        path: PathBuf,
+        /// Zenoh's reason.
+        #[source]
+        source: zenoh::Error,
+    },
+    /// A configuration value (an endpoint, a `--cfg` value, ...) was
+    /// refused by Zenoh.
+    #[error("invalid Zenoh config value {key} = {value}")]
+    ConfigValue {
+        /// The configuration path, e.g. `connect/endpoints`.
+        key: String,
+        /// The JSON5 value that was refused.
+        value: String,
+        /// Zenoh's reason.
+        #[source]
+        source: zenoh::Error,
+    },
+    /// A `--cfg` argument is not of the form `KEY:VALUE`.
+    #[error("--cfg {arg:?} is not KEY:VALUE (a config path, a colon, a JSON5 value)")]
+    BadCfgArg {
+        /// The argument as given.
+        arg: String,
+    },
+    /// Zenoh refused to open the session.
+    #[error("cannot open the Zenoh session (mode {mode}, connect {connect}, listen {listen})")]
+    Open {
+        /// The configured mode.
+        mode: String,
+        /// The configured connect endpoints, as JSON.
+        connect: String,
+        /// The configured listen endpoints, as JSON.
+        listen: String,
+        /// Zenoh's reason.
+        #[source]
+        source: zenoh::Error,
+    },
+    /// Another Zenoh operation failed (declaring, querying, ...).
+    #[error("Zenoh: {context}")]
+    Zenoh {
+        /// What was being done.
+        context: String,
+        /// Zenoh's reason.
+        #[source]
+        source: zenoh::Error,
+    },
+    /// Nothing answered on the session's admin space, so its listening
+    /// locators are unknown; `adminspace/enabled` must be true.
+    #[error(
+        "the admin space of Zenoh session {zid} did not answer; \
+         is adminspace/enabled false in the config?"
+    )]
+    NoAdminSpace {
+        /// The session's Zenoh id.
+        zid: String,
+    },
+    /// A payload could not be encoded or decoded.
+    #[error("cannot encode or decode the payload")]
+    Codec(#[from] CodecError),
+    /// A payload is larger than [`MAX_PAYLOAD_BYTES`]; refused before it
+    /// was copied or sent.
+    #[error("payload is {len} bytes; the limit is {MAX_PAYLOAD_BYTES}")]
+    PayloadTooLarge {
+        /// Its length, bytes.
+        len: usize,
+    },
+    /// A delete sample was received where a value was expected.
+    #[error("received a delete on {key}, not a value")]
+    Deleted {
+        /// The sample's key expression.
+        key: String,
+    },
+}
+
+impl NetError {
+    /// Wraps a Zenoh error with what was being done.
+    pub fn zenoh(context: impl Into<String>, source: zenoh::Error) -> Self {
+        NetError::Zenoh {
+            context: context.into(),
+            source,
+        }
+    }
+}

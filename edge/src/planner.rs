@@ -1,0 +1,495 @@
+//! Reactive go-to-pose planner (paper section IV-C), feasible in every
+//! motion mode.
+//!
+//! Each tick it looks at the pose and the goal and returns a body twist
+//! that the current mode allows; nothing is planned ahead, so a mode change
+//! mid-run (a failure) just changes the next twist. The strategies:
+//! - **omni** (3 DOF): head straight for the goal and turn towards the goal
+//!   heading while driving;
+//! - **line modes** (Ackermann, tricycle, diff, dead-drag; ICR on an axle
+//!   line): steer the axle's pivot point like a unicycle, turning in place
+//!   about it when the heading error is large and following arcs when it is
+//!   small, driving backwards when that is shorter, then turn in place to the
+//!   goal heading. The pivot's goal is where it sits when the body is at the
+//!   goal, so the last turn about it lands the body exactly;
+//! - **steered-drag** (3 DOF with a dragged wheel): turn about the
+//!   least-force centre until the least-force travel direction points at the
+//!   goal, translate, then turn about that centre to the goal heading;
+//! - **1 DOF** modes: the omni twist projected onto the feasible set.
+//!
+//! Speeds follow `min(v_max, k·d, √(2·a·d))` so the robot can always stop
+//! in time, and the twist's change per tick is limited by one common factor
+//! so that a blend of feasible twists stays feasible.
+
+use nalgebra::Vector2;
+use newheel_schemas::{MotionMode, Pose2, Twist2};
+
+use crate::geom::{body_to_world, rotate, twist_at_origin, unit, wrap_angle};
+use crate::modes::{Feasible, closest_on_axle};
+use crate::strategy::ModeSolution;
+
+/// Planner tuning. SI units.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlannerConfig {
+    /// Largest translational speed of the tracked point, m/s.
+    pub max_speed: f64,
+    /// Largest yaw rate, rad/s.
+    pub max_yaw_rate: f64,
+    /// Largest translational acceleration, m/s².
+    pub max_accel: f64,
+    /// Largest yaw acceleration, rad/s².
+    pub max_yaw_accel: f64,
+    /// Goal position tolerance, m.
+    pub position_tolerance: f64,
+    /// Goal heading tolerance, rad.
+    pub heading_tolerance: f64,
+    /// Heading error above which constrained modes turn in place first, rad.
+    pub align_tolerance: f64,
+    /// Position gain, 1/s.
+    pub position_gain: f64,
+    /// Heading gain, 1/s.
+    pub heading_gain: f64,
+}
+
+impl Default for PlannerConfig {
+    /// 0.5 m/s, 0.8 rad/s, 0.5 m/s², 1.5 rad/s², 2 cm, 0.02 rad, align at
+    /// 0.35 rad, gains 1.2 and 1.5 1/s.
+    fn default() -> Self {
+        PlannerConfig {
+            max_speed: 0.5,
+            max_yaw_rate: 0.8,
+            max_accel: 0.5,
+            max_yaw_accel: 1.5,
+            position_tolerance: 0.02,
+            heading_tolerance: 0.02,
+            align_tolerance: 0.35,
+            position_gain: 1.2,
+            heading_gain: 1.5,
+        }
+    }
+}
+
+/// What the planner is doing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Phase {
+    /// No goal.
+    #[default]
+    Idle,
+    /// Turning in place to face the way to go.
+    Align,
+    /// Driving towards the goal position.
+    Drive,
+    /// At the goal position, turning to the goal heading.
+    FinalTurn,
+    /// Within tolerance of the goal.
+    Reached,
+    /// The mode allows no motion towards the goal.
+    Unreachable,
+}
+
+/// One planner tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlanStep {
+    /// The body twist to command, about the origin, body frame.
+    pub twist: Twist2,
+    /// The phase.
+    pub phase: Phase,
+    /// Distance of the body origin from the goal, m.
+    pub distance: f64,
+    /// Heading error to the goal, rad.
+    pub heading_error: f64,
+}
+
+impl PlanStep {
+    /// The goal is reached.
+    pub fn reached(&self) -> bool {
+        self.phase == Phase::Reached
+    }
+}
+
+/// The reactive planner. Keeps only the last twist (for acceleration
+/// limits) and the phase (for hysteresis).
+#[derive(Debug, Clone, Default)]
+pub struct Planner {
+    cfg: PlannerConfig,
+    last: Twist2,
+    phase: Phase,
+}
+
+fn profile(cfg: &PlannerConfig, d: f64) -> f64 {
+    cfg.max_speed
+        .min(cfg.position_gain * d)
+        .min((2.0 * cfg.max_accel * d).sqrt())
+}
+
+fn yaw_profile(cfg: &PlannerConfig, e: f64) -> f64 {
+    let m = cfg
+        .max_yaw_rate
+        .min(cfg.heading_gain * e.abs())
+        .min((2.0 * cfg.max_yaw_accel * e.abs()).sqrt());
+    m.copysign(e)
+}
+
+impl Planner {
+    /// A planner with `cfg`.
+    pub fn new(cfg: PlannerConfig) -> Self {
+        Planner {
+            cfg,
+            last: Twist2::ZERO,
+            phase: Phase::Idle,
+        }
+    }
+
+    /// The tuning.
+    pub fn config(&self) -> &PlannerConfig {
+        &self.cfg
+    }
+
+    /// Forgets the motion history (after a stop, or a new goal).
+    pub fn reset(&mut self) {
+        self.last = Twist2::ZERO;
+        self.phase = Phase::Idle;
+    }
+
+    /// Tells the planner what twist the robot actually ended up commanding
+    /// (after desaturation), so acceleration limits start from there.
+    pub fn set_last(&mut self, twist: Twist2) {
+        if twist.is_finite() {
+            self.last = twist;
+        }
+    }
+
+    /// One tick: the twist that moves from `pose` towards `goal` in `sol`'s
+    /// mode, `dt` s after the previous tick.
+    pub fn step(&mut self, pose: Pose2, goal: Pose2, sol: &ModeSolution, dt: f64) -> PlanStep {
+        let cfg = self.cfg;
+        let distance = (Vector2::new(goal.x - pose.x, goal.y - pose.y)).norm();
+        let heading_error = wrap_angle(goal.theta - pose.theta);
+        if distance <= cfg.position_tolerance && heading_error.abs() <= cfg.heading_tolerance {
+            self.phase = Phase::Reached;
+            self.last = Twist2::ZERO;
+            return PlanStep {
+                twist: Twist2::ZERO,
+                phase: Phase::Reached,
+                distance,
+                heading_error,
+            };
+        }
+        let (target, phase) = match (sol.mode, sol.feasible.shape()) {
+            (MotionMode::Immobile, _) => (Twist2::ZERO, Phase::Unreachable),
+            (_, Feasible::Line { point, heading }) => {
+                let pivot = closest_on_axle(point, heading, sol.centre);
+                self.about_point(pose, goal, pivot, heading, false)
+            }
+            (_, Feasible::Omni) => match &sol.drag {
+                Some(plan) => {
+                    self.about_point(pose, goal, plan.rotation_centre, plan.travel_heading, true)
+                }
+                None => (self.omni(pose, goal), Phase::Drive),
+            },
+            _ => {
+                let t = sol.feasible.project(self.omni(pose, goal));
+                let moving = t.vx.abs() + t.vy.abs() + t.wz.abs() > 1e-9;
+                (
+                    t,
+                    if moving {
+                        Phase::Drive
+                    } else {
+                        Phase::Unreachable
+                    },
+                )
+            }
+        };
+        self.phase = phase;
+        let twist = self.limit(target, dt);
+        PlanStep {
+            twist,
+            phase,
+            distance,
+            heading_error,
+        }
+    }
+
+    fn omni(&self, pose: Pose2, goal: Pose2) -> Twist2 {
+        let cfg = &self.cfg;
+        let e = Vector2::new(goal.x - pose.x, goal.y - pose.y);
+        let d = e.norm();
+        let v_world = if d > 1e-12 {
+            e / d * profile(cfg, d)
+        } else {
+            Vector2::zeros()
+        };
+        let v = rotate(v_world, -pose.theta);
+        Twist2 {
+            vx: v.x,
+            vy: v.y,
+            wz: yaw_profile(cfg, wrap_angle(goal.theta - pose.theta)),
+        }
+    }
+
+    /// Tracks body point `p` (the pivot or the least-force centre) with
+    /// preferred body travel direction `front`. `omni` allows sideways
+    /// corrections while driving (3 DOF); otherwise `p` moves along `front`
+    /// only.
+    fn about_point(
+        &self,
+        pose: Pose2,
+        goal: Pose2,
+        p: Vector2<f64>,
+        front: f64,
+        omni: bool,
+    ) -> (Twist2, Phase) {
+        let cfg = &self.cfg;
+        let pw = body_to_world(pose, p);
+        let pg = body_to_world(goal, p);
+        let e = pg - pw;
+        let d = e.norm();
+        let settled = matches!(self.phase, Phase::FinalTurn);
+        let near = d <= cfg.position_tolerance || (settled && d <= 2.0 * cfg.position_tolerance);
+        if near {
+            let w = yaw_profile(cfg, wrap_angle(goal.theta - pose.theta));
+            return (
+                twist_at_origin(
+                    Twist2 {
+                        vx: 0.0,
+                        vy: 0.0,
+                        wz: w,
+                    },
+                    p,
+                ),
+                Phase::FinalTurn,
+            );
+        }
+        // Heading error between the travel direction and the way to go,
+        // taking the reverse direction when it is nearer.
+        let phi = e.y.atan2(e.x);
+        let mut alpha = wrap_angle(phi - (pose.theta + front));
+        let mut dir = 1.0;
+        if alpha.abs() > std::f64::consts::FRAC_PI_2 {
+            alpha = wrap_angle(alpha - std::f64::consts::PI);
+            dir = -1.0;
+        }
+        let aligning = matches!(self.phase, Phase::Align);
+        let must_align = alpha.abs() > cfg.align_tolerance
+            || (aligning && alpha.abs() > cfg.align_tolerance / 4.0);
+        if must_align {
+            let w = yaw_profile(cfg, alpha);
+            return (
+                twist_at_origin(
+                    Twist2 {
+                        vx: 0.0,
+                        vy: 0.0,
+                        wz: w,
+                    },
+                    p,
+                ),
+                Phase::Align,
+            );
+        }
+        let speed = profile(cfg, d);
+        let (vp, w) = if omni {
+            // Translate the point straight at its goal; hold the heading
+            // that keeps the travel direction on the goal line.
+            (rotate(e / d * speed, -pose.theta), yaw_profile(cfg, alpha))
+        } else {
+            let u = dir * speed * alpha.cos();
+            let w = (2.0 * cfg.heading_gain * alpha).clamp(-cfg.max_yaw_rate, cfg.max_yaw_rate);
+            (unit(front) * u, w)
+        };
+        (
+            twist_at_origin(
+                Twist2 {
+                    vx: vp.x,
+                    vy: vp.y,
+                    wz: w,
+                },
+                p,
+            ),
+            Phase::Drive,
+        )
+    }
+
+    /// Limits the change from the last twist with one common factor.
+    fn limit(&mut self, target: Twist2, dt: f64) -> Twist2 {
+        let cfg = &self.cfg;
+        let (dvx, dvy, dw) = (
+            target.vx - self.last.vx,
+            target.vy - self.last.vy,
+            target.wz - self.last.wz,
+        );
+        let dv = dvx.hypot(dvy);
+        let mut s: f64 = 1.0;
+        if dt > 0.0 {
+            if dv > cfg.max_accel * dt {
+                s = s.min(cfg.max_accel * dt / dv);
+            }
+            if dw.abs() > cfg.max_yaw_accel * dt {
+                s = s.min(cfg.max_yaw_accel * dt / dw.abs());
+            }
+        }
+        let t = Twist2 {
+            vx: self.last.vx + s * dvx,
+            vy: self.last.vy + s * dvy,
+            wz: self.last.wz + s * dw,
+        };
+        self.last = t;
+        t
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geom::integrate_pose;
+    use crate::kinematics::InverseKinematics;
+    use crate::model::{BodyParams, RobotModel, Wheel};
+    use crate::strategy::{TerrainParams, solve_mode};
+    use newheel_schemas::{FailureFlags, ModeRequest, RobotId, WheelId};
+
+    const GOAL: Pose2 = Pose2 {
+        x: 5.0,
+        y: 5.0,
+        theta: 3.14,
+    };
+
+    fn layout(pts: &[(f64, f64)]) -> Vec<Wheel> {
+        pts.iter()
+            .enumerate()
+            .map(|(i, &(x, y))| Wheel::new(WheelId::new(format!("w{}", i + 1)).unwrap(), x, y))
+            .collect()
+    }
+
+    fn square() -> Vec<Wheel> {
+        layout(&[(0.3, 0.3), (-0.3, 0.3), (-0.3, -0.3), (0.3, -0.3)])
+    }
+
+    fn triangle() -> Vec<Wheel> {
+        let r = 0.35;
+        layout(
+            &(0..3)
+                .map(|k| {
+                    let a = std::f64::consts::TAU * k as f64 / 3.0;
+                    (r * a.cos(), r * a.sin())
+                })
+                .collect::<Vec<_>>(),
+        )
+    }
+
+    /// Drives the planner in a kinematic loop; returns (final pose, time,
+    /// largest constraint violation).
+    fn run(wheels: Vec<Wheel>, req: ModeRequest) -> (Pose2, f64, f64, MotionMode) {
+        let m = RobotModel::new(RobotId::new("r").unwrap(), BodyParams::default(), wheels).unwrap();
+        let sol = solve_mode(&m, req, None, TerrainParams::default()).unwrap();
+        let mut ik = InverseKinematics::new(&m);
+        let mut planner = Planner::new(PlannerConfig::default());
+        let mut pose = Pose2::default();
+        let dt = 0.02;
+        let mut worst: f64 = 0.0;
+        for k in 0..(240.0 / dt) as usize {
+            let step = planner.step(pose, GOAL, &sol, dt);
+            if step.reached() {
+                return (pose, k as f64 * dt, worst, sol.mode);
+            }
+            let out = ik.solve(step.twist, None);
+            planner.set_last(out.twist);
+            worst = worst.max(sol.feasible.max_violation(out.twist));
+            pose = integrate_pose(pose, out.twist, dt);
+        }
+        (pose, f64::INFINITY, worst, sol.mode)
+    }
+
+    fn assert_reached(wheels: Vec<Wheel>, req: ModeRequest, mode: MotionMode) {
+        let (pose, t, worst, got) = run(wheels, req);
+        assert_eq!(got, mode);
+        assert!(t.is_finite(), "{mode:?}: not reached, ended at {pose:?}");
+        assert!((pose.x - 5.0).hypot(pose.y - 5.0) <= 0.05, "{pose:?}");
+        assert!(wrap_angle(pose.theta - 3.14).abs() <= 0.05, "{pose:?}");
+        assert!(worst < 1e-9, "{mode:?}: constraint violated by {worst}");
+    }
+
+    fn fail(mut w: Vec<Wheel>, i: usize, f: FailureFlags) -> Vec<Wheel> {
+        w[i].failures = f;
+        w
+    }
+
+    const STEER: FailureFlags = FailureFlags {
+        steer_failed: true,
+        steer_angle: 0.0,
+        drive_failed: false,
+    };
+    const DRIVE: FailureFlags = FailureFlags {
+        steer_failed: false,
+        steer_angle: 0.0,
+        drive_failed: true,
+    };
+    const BOTH: FailureFlags = FailureFlags {
+        steer_failed: true,
+        steer_angle: 0.0,
+        drive_failed: true,
+    };
+
+    #[test]
+    fn omni_reaches_the_paper_goal() {
+        assert_reached(square(), ModeRequest::Auto, MotionMode::Omni);
+        assert_reached(triangle(), ModeRequest::Auto, MotionMode::Omni);
+    }
+
+    #[test]
+    fn ackermann_reaches_the_paper_goal() {
+        assert_reached(
+            fail(square(), 2, STEER),
+            ModeRequest::Auto,
+            MotionMode::Ackermann,
+        );
+        assert_reached(
+            fail(triangle(), 1, STEER),
+            ModeRequest::Auto,
+            MotionMode::Ackermann,
+        );
+        assert_reached(square(), ModeRequest::Ackermann, MotionMode::Ackermann);
+    }
+
+    #[test]
+    fn tricycle_and_diff_reach_the_paper_goal() {
+        assert_reached(triangle(), ModeRequest::Tricycle, MotionMode::Tricycle);
+        assert_reached(square(), ModeRequest::Diff, MotionMode::Diff);
+    }
+
+    #[test]
+    fn drag_modes_reach_the_paper_goal() {
+        assert_reached(
+            fail(square(), 0, DRIVE),
+            ModeRequest::Auto,
+            MotionMode::SteeredDrag,
+        );
+        assert_reached(
+            fail(triangle(), 0, DRIVE),
+            ModeRequest::Auto,
+            MotionMode::SteeredDrag,
+        );
+        assert_reached(
+            fail(square(), 3, BOTH),
+            ModeRequest::Auto,
+            MotionMode::DeadDrag,
+        );
+        assert_reached(
+            fail(triangle(), 2, BOTH),
+            ModeRequest::Auto,
+            MotionMode::DeadDrag,
+        );
+    }
+
+    #[test]
+    fn immobile_is_unreachable() {
+        let mut w = square();
+        for x in &mut w {
+            x.failures = DRIVE;
+        }
+        let m = RobotModel::new(RobotId::new("r").unwrap(), BodyParams::default(), w).unwrap();
+        let sol = solve_mode(&m, ModeRequest::Auto, None, TerrainParams::default()).unwrap();
+        let mut p = Planner::default();
+        let s = p.step(Pose2::default(), GOAL, &sol, 0.02);
+        assert_eq!(s.phase, Phase::Unreachable);
+        assert_eq!(s.twist, Twist2::ZERO);
+    }
+}

@@ -1,0 +1,32 @@
+//! The failure strategy: picks the motion mode from the failure flags
+//! (paper Fig. 2, sections V-B to V-D) or applies an operator's forced mode.
+//!
+//! The decision tree, for `auto`:
+//! 1. No usable drive at all → immobile.
+//! 2. Every wheel with a fixed heading (failed steering, with or without a
+//!    working drive) adds a line constraint at its mount along its stuck
+//!    heading: it cannot move sideways. A steerable wheel with a failed
+//!    drive adds none: it is steered along its velocity and dragged
+//!    lengthwise, which drags least (Fig. 10).
+//! 3. The feasible set (see [`crate::modes`]) names the mode: 3 DOF is
+//!    omni, or steered-drag when a wheel is being dragged; 2 DOF is
+//!    Ackermann about the stuck wheel with the nominal front along its
+//!    heading (V-B), or dead-drag when that wheel's drive has failed too
+//!    (V-D: it is dragged lengthwise along its fixed heading); 1 DOF is
+//!    translate-only or rotate-only; 0 DOF is immobile.
+//! 4. With a dragged wheel the body prefers a travel direction that puts
+//!    the drag line through the functional wheels (Fig. 11a) and rotates
+//!    about the centre that balances the drag torque with the least peak
+//!    wheel force (eqs. 15-16, Fig. 11b); the allocation of the extra force
+//!    among the functional wheels is [`drag::ForceAllocator`].
+//! 5. A wheel is recommended for ejection when the feasible DOF falls
+//!    below 2 (the wheel whose removal restores the most freedom), or when
+//!    dragging it needs more force than a functional wheel can give.
+
+pub mod drag;
+pub mod loads;
+mod solution;
+
+pub use drag::{DragProblem, ForceAllocator, TerrainParams, locked_wheel_force};
+pub use loads::{level_loads, static_loads};
+pub use solution::{DragPlan, EjectReason, ModeError, ModeSolution, solve_mode};

@@ -1,0 +1,122 @@
+//! One control tick as the body agent runs it: project the wanted twist
+//! onto the feasible set (the mode solve of the tick), inverse kinematics
+//! with cosine scaling against the measured headings, forward kinematics
+//! from the measurements, and the drag force shares when a wheel is being
+//! dragged. Allocation-free after the first tick.
+
+use nalgebra::Vector2;
+use newheel_schemas::Twist2;
+
+use crate::geom::{point_velocity, unit};
+use crate::kinematics::{
+    FkOutput, ForwardKinematics, IkOutput, InverseKinematics, WheelMeasurement,
+};
+use crate::model::RobotModel;
+use crate::strategy::{DragProblem, ModeSolution, TerrainParams, level_loads};
+
+/// The control core of one configuration.
+#[derive(Debug, Clone)]
+pub struct ControlCore {
+    model: RobotModel,
+    solution: ModeSolution,
+    ik: InverseKinematics,
+    fk: ForwardKinematics,
+    drag: Option<DragProblem>,
+    ik_out: IkOutput,
+    fk_out: FkOutput,
+    dirs: Vec<(f64, f64)>,
+    forces: Vec<f64>,
+}
+
+/// What one tick produced.
+#[derive(Debug, Clone, Copy)]
+pub struct TickOutput<'a> {
+    /// The feasible twist that was commanded (before desaturation).
+    pub commanded: Twist2,
+    /// Wheel targets; `ik.twist` is the twist after desaturation.
+    pub ik: &'a IkOutput,
+    /// The fitted body twist and residuals.
+    pub fk: &'a FkOutput,
+    /// Feed-forward drive force per wheel along its target heading, N, in
+    /// the same sign convention as its speed (zeros unless a wheel is being
+    /// dragged).
+    pub forces: &'a [f64],
+}
+
+impl ControlCore {
+    /// The core for `model` in mode `solution` on `terrain`.
+    pub fn new(model: RobotModel, solution: ModeSolution, terrain: TerrainParams) -> Self {
+        let ik = InverseKinematics::new(&model);
+        let fk = ForwardKinematics::new(&model);
+        let drag = solution
+            .drag
+            .as_ref()
+            .map(|_| DragProblem::new(&model, &level_loads(&model), terrain));
+        let n = model.len();
+        ControlCore {
+            model,
+            solution,
+            ik,
+            fk,
+            drag,
+            ik_out: IkOutput::default(),
+            fk_out: FkOutput::default(),
+            dirs: Vec::with_capacity(n),
+            forces: vec![0.0; n],
+        }
+    }
+
+    /// The model.
+    pub fn model(&self) -> &RobotModel {
+        &self.model
+    }
+
+    /// The mode.
+    pub fn solution(&self) -> &ModeSolution {
+        &self.solution
+    }
+
+    /// The inverse kinematics (to seed headings after a reconfiguration).
+    pub fn ik_mut(&mut self) -> &mut InverseKinematics {
+        &mut self.ik
+    }
+
+    /// One tick. `twist` is the wanted body twist about the origin;
+    /// `measured` has one entry per wheel in model order (invalid entries
+    /// are left out of the fit and of cosine scaling).
+    pub fn tick(&mut self, twist: Twist2, measured: &[WheelMeasurement]) -> TickOutput<'_> {
+        let commanded = self.solution.feasible.project(twist);
+        self.fk.solve_into(measured, &mut self.fk_out);
+        // Cosine scaling uses only valid measurements.
+        self.dirs.clear();
+        self.dirs.extend(
+            self.fk_out
+                .dirs
+                .iter()
+                .zip(measured)
+                .map(|(d, m)| if m.valid { *d } else { (f64::NAN, f64::NAN) }),
+        );
+        self.ik
+            .solve_into(commanded, Some(&self.dirs), &mut self.ik_out);
+        if let Some(problem) = &self.drag {
+            self.forces.iter_mut().for_each(|f| *f = 0.0);
+            let t = self.ik_out.twist;
+            if t.vx.abs() + t.vy.abs() + t.wz.abs() > 1e-9 {
+                let (f, m) = problem.external(|p| point_velocity(t, p));
+                if let Some(shares) = problem.allocator.allocate(f, m) {
+                    for ((idx, _, _), share) in problem.functional.iter().zip(shares) {
+                        let target = &self.ik_out.wheels[*idx];
+                        let along: Vector2<f64> = unit(target.heading);
+                        self.forces[*idx] = share.dot(&along);
+                    }
+                }
+            }
+        }
+        TickOutput {
+            commanded,
+            ik: &self.ik_out,
+            fk: &self.fk_out,
+            forces: &self.forces,
+        }
+    }
+}

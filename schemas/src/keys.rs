@@ -1,0 +1,164 @@
+//! The key-expression space. Every key newheel uses is built here and
+//! nowhere else; schemas/README.md documents who publishes and subscribes
+//! on each, with payload type, rate and QoS.
+//!
+//! ```text
+//! newheel/<robot>/cmd                          queryable   Command -> CommandReply
+//! newheel/<robot>/cmd_vel                      put         DriveCommand (teleop stream)
+//! newheel/<robot>/status                       queryable + put  RobotStatus
+//! newheel/<robot>/body/<instance>              liveliness  the body agent
+//! newheel/<robot>/wheel/<wheel>/alive/<inst>   liveliness  a wheel agent
+//! newheel/<robot>/wheel/<wheel>/info           queryable   WheelInfo
+//! newheel/<robot>/wheel/<wheel>/setpoint       put         WheelSetpoint
+//! newheel/<robot>/wheel/<wheel>/state          put         WheelState
+//! ```
+
+use crate::ids::{InstanceId, RobotId, WheelId};
+
+/// The root of every newheel key.
+pub const ROOT: &str = "newheel";
+
+/// `newheel/<robot>/cmd`: the command queryable.
+pub fn cmd(robot: &RobotId) -> String {
+    format!("{ROOT}/{robot}/cmd")
+}
+
+/// `newheel/<robot>/cmd_vel`: the streaming teleop twist.
+pub fn cmd_vel(robot: &RobotId) -> String {
+    format!("{ROOT}/{robot}/cmd_vel")
+}
+
+/// `newheel/<robot>/status`: status queryable and periodic publication.
+pub fn status(robot: &RobotId) -> String {
+    format!("{ROOT}/{robot}/status")
+}
+
+/// `newheel/*/status`: every robot's status, for discovery of robots.
+pub fn all_status() -> String {
+    format!("{ROOT}/*/status")
+}
+
+/// `newheel/<robot>/body/<instance>`: the body agent's liveliness token.
+pub fn body_alive(robot: &RobotId, instance: InstanceId) -> String {
+    format!("{ROOT}/{robot}/body/{}", instance.to_chunk())
+}
+
+/// `newheel/<robot>/body/*`: every body agent of a robot.
+pub fn body_alive_all(robot: &RobotId) -> String {
+    format!("{ROOT}/{robot}/body/*")
+}
+
+/// `newheel/*/body/*`: every body agent on the network.
+pub fn all_bodies() -> String {
+    format!("{ROOT}/*/body/*")
+}
+
+/// `newheel/<robot>/wheel/<wheel>/alive/<instance>`: a wheel's liveliness.
+pub fn wheel_alive(robot: &RobotId, wheel: &WheelId, instance: InstanceId) -> String {
+    format!("{ROOT}/{robot}/wheel/{wheel}/alive/{}", instance.to_chunk())
+}
+
+/// `newheel/<robot>/wheel/*/alive/*`: every wheel token of a robot.
+pub fn wheel_alive_all(robot: &RobotId) -> String {
+    format!("{ROOT}/{robot}/wheel/*/alive/*")
+}
+
+/// `newheel/<robot>/wheel/<wheel>/info`: a wheel's advertisement.
+pub fn wheel_info(robot: &RobotId, wheel: &WheelId) -> String {
+    format!("{ROOT}/{robot}/wheel/{wheel}/info")
+}
+
+/// `newheel/<robot>/wheel/<wheel>/setpoint`.
+pub fn wheel_setpoint(robot: &RobotId, wheel: &WheelId) -> String {
+    format!("{ROOT}/{robot}/wheel/{wheel}/setpoint")
+}
+
+/// `newheel/<robot>/wheel/<wheel>/state`.
+pub fn wheel_state(robot: &RobotId, wheel: &WheelId) -> String {
+    format!("{ROOT}/{robot}/wheel/{wheel}/state")
+}
+
+/// `newheel/<robot>/wheel/*/state`: every wheel state of a robot.
+pub fn wheel_state_all(robot: &RobotId) -> String {
+    format!("{ROOT}/{robot}/wheel/*/state")
+}
+
+/// A wheel liveliness key, parsed.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct WheelAliveKey {
+    /// The robot.
+    pub robot: RobotId,
+    /// The wheel.
+    pub wheel: WheelId,
+    /// The announcing process.
+    pub instance: InstanceId,
+}
+
+/// Parses `newheel/<robot>/wheel/<wheel>/alive/<instance>`; `None` for any
+/// other key or for ids that do not check.
+pub fn parse_wheel_alive(key: &str) -> Option<WheelAliveKey> {
+    let mut it = key.split('/');
+    let (root, robot, w, wheel, alive, inst) = (
+        it.next()?,
+        it.next()?,
+        it.next()?,
+        it.next()?,
+        it.next()?,
+        it.next()?,
+    );
+    if it.next().is_some() || root != ROOT || w != "wheel" || alive != "alive" {
+        return None;
+    }
+    Some(WheelAliveKey {
+        robot: RobotId::new(robot).ok()?,
+        wheel: WheelId::new(wheel).ok()?,
+        instance: InstanceId::from_chunk(inst)?,
+    })
+}
+
+/// Parses the wheel id out of `newheel/<robot>/wheel/<wheel>/<leaf>`.
+pub fn parse_wheel_leaf(key: &str, leaf: &str) -> Option<(RobotId, WheelId)> {
+    let mut it = key.split('/');
+    let (root, robot, w, wheel, l) = (it.next()?, it.next()?, it.next()?, it.next()?, it.next()?);
+    if it.next().is_some() || root != ROOT || w != "wheel" || l != leaf {
+        return None;
+    }
+    Some((RobotId::new(robot).ok()?, WheelId::new(wheel).ok()?))
+}
+
+/// Parses the robot id out of `newheel/<robot>/status`.
+pub fn parse_status(key: &str) -> Option<RobotId> {
+    let mut it = key.split('/');
+    let (root, robot, leaf) = (it.next()?, it.next()?, it.next()?);
+    if it.next().is_some() || root != ROOT || leaf != "status" {
+        return None;
+    }
+    RobotId::new(robot).ok()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wheel_alive_round_trips() {
+        let r = RobotId::new("r1").unwrap();
+        let w = WheelId::new("w3").unwrap();
+        let k = wheel_alive(&r, &w, InstanceId(42));
+        let p = parse_wheel_alive(&k).unwrap();
+        assert_eq!((p.robot, p.wheel, p.instance), (r, w, InstanceId(42)));
+    }
+
+    #[test]
+    fn parsers_refuse_other_keys() {
+        assert!(parse_wheel_alive("newheel/r1/wheel/w1/info").is_none());
+        assert!(parse_wheel_alive("newheel/r1/wheel/w1/alive/xx").is_none());
+        assert!(parse_wheel_alive("other/r1/wheel/w1/alive/000000000000002a").is_none());
+        assert!(parse_wheel_leaf("newheel/r1/wheel/w1/state/x", "state").is_none());
+        assert_eq!(
+            parse_status("newheel/r9/status"),
+            Some(RobotId::new("r9").unwrap())
+        );
+        assert!(parse_status("newheel/r9/status/x").is_none());
+    }
+}

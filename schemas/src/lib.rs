@@ -1,0 +1,42 @@
+//! # newheel-schemas: the project's one vocabulary
+//!
+//! Every message that crosses the network, the key-expression space and the
+//! checked ids live here, and only here. The crate has no Zenoh and no
+//! async dependency so that any tool (the simulator's fast mode, a fuzzer,
+//! a log reader) can use it.
+//!
+//! Layout:
+//! - [`ids`] — `RobotId`, `WheelId` (each a valid single key chunk, checked
+//!   on construction and on deserialisation) and the per-process
+//!   `InstanceId`.
+//! - [`keys`] — every key expression, built and parsed in one place.
+//! - [`geometry`] — `Vec2`, `Pose2`, `Twist2`, `Mount` (REP-103 frames, SI).
+//! - [`wheel`] — what a wheel advertises (`WheelInfo`: mount, `WheelLimits`,
+//!   `FailureFlags`), is told (`WheelSetpoint`) and reports (`WheelState`).
+//! - [`command`] — `Command` and `CommandReply`, the mode names.
+//! - [`status`] — `RobotStatus`.
+//! - [`codec`] — postcard (the compact default) and JSON, both strict and
+//!   size-bounded.
+//!
+//! Frames and units follow ROS REP-103: x forward, y left, z up, yaw
+//! counter-clockwise; metres, radians, seconds, newtons.
+
+pub mod codec;
+pub mod command;
+pub mod geometry;
+pub mod ids;
+pub mod keys;
+pub mod status;
+pub mod wheel;
+
+pub use codec::{CodecError, MAX_PAYLOAD_BYTES, WireFormat, decode, encode};
+pub use command::{Command, CommandReply, ErrorCode, ModeRequest, MotionMode};
+pub use geometry::{Mount, Pose2, Twist2, Vec2};
+pub use ids::{IdError, InstanceId, RobotId, WheelId};
+pub use status::{Fault, RobotStatus, WheelStatus};
+pub use wheel::{FailureFlags, FailureKind, WheelInfo, WheelLimits, WheelSetpoint, WheelState};
+
+/// The wire protocol version. Bumped on any incompatible change to a
+/// message; a peer that sees another version refuses the message with
+/// [`ErrorCode::Version`].
+pub const PROTOCOL_VERSION: u16 = 1;

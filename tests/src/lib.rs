@@ -1,0 +1,80 @@
+//! # newheel-tests: workspace-level integration tests
+//!
+//! The tests in `tests/tests/` run the real binaries (`newheel`, and the
+//! agents) as a user would. This library holds what they share:
+//! - [`bin`]: the path of a workspace binary built by the same
+//!   `cargo test --release --workspace` run (each binary's package has a
+//!   smoke test of its own, which makes cargo build it before any test runs);
+//! - [`repo_root`] and [`robot_file`]: the shipped example files;
+//! - [`ChildGuard`]: a child process killed, by pid, when the guard drops,
+//!   so a failing test never leaves a process behind.
+
+// Test support: a panic is how a test reports a broken harness.
+#![allow(clippy::expect_used, clippy::unwrap_used)]
+
+use std::path::PathBuf;
+use std::process::{Child, Command, Output};
+
+/// The workspace root.
+pub fn repo_root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from("."))
+}
+
+/// A shipped robot description, e.g. `robot_file("square4")`.
+pub fn robot_file(name: &str) -> PathBuf {
+    repo_root()
+        .join("config")
+        .join("robots")
+        .join(format!("{name}.toml"))
+}
+
+/// The path of workspace binary `name`, next to the running test's
+/// `deps/` folder.
+///
+/// # Panics
+/// If the binary has not been built: run the tests with
+/// `cargo test --release --workspace`.
+pub fn bin(name: &str) -> PathBuf {
+    let exe = std::env::current_exe().expect("test executable path");
+    let dir = exe
+        .parent()
+        .and_then(|deps| deps.parent())
+        .expect("target/<profile>/deps");
+    let path = dir.join(name);
+    assert!(
+        path.exists(),
+        "{} is not built; run the tests with `cargo test --release --workspace`",
+        path.display()
+    );
+    path
+}
+
+/// Runs binary `name` with `args` to completion.
+pub fn run(name: &str, args: &[&str]) -> Output {
+    Command::new(bin(name))
+        .args(args)
+        .output()
+        .expect("spawn the binary")
+}
+
+/// A child process that is killed (SIGKILL, by pid) and reaped when the
+/// guard drops, including when a test fails.
+#[derive(Debug)]
+pub struct ChildGuard(pub Child);
+
+impl ChildGuard {
+    /// The child's pid.
+    pub fn pid(&self) -> u32 {
+        self.0.id()
+    }
+}
+
+impl Drop for ChildGuard {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}

@@ -1,0 +1,4 @@
+//! # newheel-wheel-agent
+//!
+//! The wheel agent of newheel. This crate is a workspace member that builds;
+//! its state machine and Zenoh shell arrive with the agents issue.

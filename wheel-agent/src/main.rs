@@ -1,0 +1,8 @@
+//! The `wheel-agent` binary (not yet implemented: it exits with an error).
+
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    eprintln!("wheel-agent: not implemented yet");
+    ExitCode::from(2)
+}
