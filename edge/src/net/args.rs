@@ -447,8 +447,10 @@ mod tests {
 
     #[test]
     fn multicast_flag_turns_multicast_on() {
+        // Builds the config only; no session is opened.
         let config = parse(&["--multicast"]).to_config().unwrap();
-        assert_eq!(get(&config, "scouting/multicast/enabled"), true);
+        let on = get(&config, "scouting/multicast/enabled");
+        assert_eq!(on.as_bool(), Some(true));
     }
 
     #[test]
@@ -566,8 +568,10 @@ mod tests {
         ));
         std::fs::write(
             &path,
-            "{ mode: 'client', connect: { endpoints: ['tcp/127.0.0.1:7999'] }, \
-             scouting: { multicast: { enabled: true } } }",
+            // A file that asks for multicast scouting (refused below).
+            "{ mode: 'client', connect: { endpoints: ['tcp/127.0.0.1:7999'] },
+               scouting: { multicast: {
+                 enabled: true } } }",
         )
         .unwrap();
         let args = ZenohArgs {
