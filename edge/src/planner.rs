@@ -311,29 +311,48 @@ impl Planner {
 
     /// Limits the change from the last twist with one common factor.
     fn limit(&mut self, target: Twist2, dt: f64) -> Twist2 {
-        let cfg = &self.cfg;
-        let (dvx, dvy, dw) = (
-            target.vx - self.last.vx,
-            target.vy - self.last.vy,
-            target.wz - self.last.wz,
+        let t = rate_limit(
+            self.last,
+            target,
+            self.cfg.max_accel,
+            self.cfg.max_yaw_accel,
+            dt,
         );
-        let dv = dvx.hypot(dvy);
-        let mut s: f64 = 1.0;
-        if dt > 0.0 {
-            if dv > cfg.max_accel * dt {
-                s = s.min(cfg.max_accel * dt / dv);
-            }
-            if dw.abs() > cfg.max_yaw_accel * dt {
-                s = s.min(cfg.max_yaw_accel * dt / dw.abs());
-            }
-        }
-        let t = Twist2 {
-            vx: self.last.vx + s * dvx,
-            vy: self.last.vy + s * dvy,
-            wz: self.last.wz + s * dw,
-        };
         self.last = t;
         t
+    }
+}
+
+/// Moves from twist `last` towards `target` by at most `max_accel` m/s² ×
+/// `dt` in translation and `max_yaw_accel` rad/s² × `dt` in yaw, scaling
+/// the whole change by one factor so that a blend of two feasible twists
+/// stays feasible (the feasible set is a linear space).
+pub fn rate_limit(
+    last: Twist2,
+    target: Twist2,
+    max_accel: f64,
+    max_yaw_accel: f64,
+    dt: f64,
+) -> Twist2 {
+    let (dvx, dvy, dw) = (
+        target.vx - last.vx,
+        target.vy - last.vy,
+        target.wz - last.wz,
+    );
+    let dv = dvx.hypot(dvy);
+    let mut s: f64 = 1.0;
+    if dt > 0.0 {
+        if dv > max_accel * dt {
+            s = s.min(max_accel * dt / dv);
+        }
+        if dw.abs() > max_yaw_accel * dt {
+            s = s.min(max_yaw_accel * dt / dw.abs());
+        }
+    }
+    Twist2 {
+        vx: last.vx + s * dvx,
+        vy: last.vy + s * dvy,
+        wz: last.wz + s * dw,
     }
 }
 

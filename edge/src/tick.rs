@@ -31,6 +31,8 @@ pub struct ControlCore {
 /// What one tick produced.
 #[derive(Debug, Clone, Copy)]
 pub struct TickOutput<'a> {
+    /// The model the tick ran on.
+    pub model: &'a RobotModel,
     /// The feasible twist that was commanded (before desaturation).
     pub commanded: Twist2,
     /// Wheel targets; `ik.twist` is the twist after desaturation.
@@ -81,6 +83,17 @@ impl ControlCore {
         &mut self.ik
     }
 
+    /// The last tick's target heading (rad), target speed (m/s) and FK
+    /// residual (m/s) of wheel `i`; NaN heading before the first tick.
+    pub fn last_outputs(&self, i: usize) -> (f64, f64, f64) {
+        let t = self.ik_out.wheels.get(i);
+        (
+            t.map_or(f64::NAN, |t| t.heading),
+            t.map_or(0.0, |t| t.speed),
+            self.fk_out.residuals.get(i).copied().unwrap_or(0.0),
+        )
+    }
+
     /// One tick. `twist` is the wanted body twist about the origin;
     /// `measured` has one entry per wheel in model order (invalid entries
     /// are left out of the fit and of cosine scaling).
@@ -113,6 +126,7 @@ impl ControlCore {
             }
         }
         TickOutput {
+            model: &self.model,
             commanded,
             ik: &self.ik_out,
             fk: &self.fk_out,

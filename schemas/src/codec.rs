@@ -130,3 +130,65 @@ mod tests {
         ));
     }
 }
+
+/// Regression: `skip_serializing_if` on an optional field silently breaks
+/// postcard, which is not self-describing (a status with a fault that had
+/// no wheel failed to decode with `DeserializeBadOption`). Every message
+/// with optional fields must round-trip through postcard with them absent
+/// and present.
+#[cfg(test)]
+mod regression_skip_serializing_if_breaks_postcard {
+    use super::*;
+    use crate::command::{Command, DriveCommand, ModeCommand, ModeRequest};
+    use crate::ids::RobotId;
+    use crate::status::{Fault, RobotStatus};
+    use crate::{MotionMode, Pose2, Twist2, Vec2};
+
+    fn round_trip<T: Serialize + serde::de::DeserializeOwned + PartialEq + std::fmt::Debug>(v: T) {
+        for f in [WireFormat::Postcard, WireFormat::Json] {
+            let bytes = encode(&v, f).unwrap();
+            assert_eq!(decode::<T>(&bytes, f).unwrap(), v, "{f:?}");
+        }
+    }
+
+    #[test]
+    fn optional_fields_round_trip_absent_and_present() {
+        for duration in [None, Some(1.5)] {
+            round_trip(Command::Drive(DriveCommand {
+                vx: 0.1,
+                vy: 0.0,
+                wz: 0.0,
+                duration,
+            }));
+        }
+        for icr in [None, Some(Vec2 { x: 1.0, y: 2.0 })] {
+            round_trip(Command::Mode(ModeCommand {
+                mode: ModeRequest::Diff,
+                icr,
+            }));
+        }
+        let status = RobotStatus {
+            protocol: crate::PROTOCOL_VERSION,
+            robot: RobotId::new("r").unwrap(),
+            t: 1.0,
+            requested_mode: ModeRequest::Auto,
+            mode: MotionMode::Omni,
+            dof: 3,
+            icr: None,
+            pose: Pose2::default(),
+            twist: Twist2::ZERO,
+            goal: None,
+            goal_reached: false,
+            wheels: vec![],
+            eject_recommended: vec![],
+            ejected: vec![],
+            faults: vec![Fault {
+                t: 0.5,
+                wheel: None,
+                kind: None,
+                message: "x".into(),
+            }],
+        };
+        round_trip(status);
+    }
+}

@@ -103,9 +103,9 @@ pub struct DriveCommand {
     pub vy: f64,
     /// Yaw rate, rad/s.
     pub wz: f64,
-    /// Stop after this many seconds; `None` runs until the next command or
-    /// until the command lifetime lapses.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    /// Stop after this many seconds; `None` keeps the twist until the next
+    /// command (`stop`, another `drive`, a `goto`).
+    #[serde(default)]
     pub duration: Option<f64>,
 }
 
@@ -138,7 +138,7 @@ pub struct ModeCommand {
     pub mode: ModeRequest,
     /// The centre of rotation (omni) or a point on the axle line (the
     /// constrained modes), body frame, m. `None` takes the mode's default.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default)]
     pub icr: Option<Vec2>,
 }
 
@@ -196,6 +196,8 @@ pub enum ErrorCode {
     Denied,
     /// The protocol versions do not match.
     Version,
+    /// The robot is shedding load; try again.
+    Busy,
 }
 
 /// The reply to a command.

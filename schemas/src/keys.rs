@@ -11,7 +11,12 @@
 //! newheel/<robot>/wheel/<wheel>/info           queryable   WheelInfo
 //! newheel/<robot>/wheel/<wheel>/setpoint       put         WheelSetpoint
 //! newheel/<robot>/wheel/<wheel>/state          put         WheelState
+//! newheel/hw/<wheel>/command                   put         ActuatorCommand
+//! newheel/hw/<wheel>/sensors                   put         SensorReading
+//! newheel/hw/<wheel>/coupling                  put         Coupling
 //! ```
+//!
+//! `hw` is reserved: no robot may be called `hw`.
 
 use crate::ids::{InstanceId, RobotId, WheelId};
 
@@ -81,6 +86,30 @@ pub fn wheel_state(robot: &RobotId, wheel: &WheelId) -> String {
 /// `newheel/<robot>/wheel/*/state`: every wheel state of a robot.
 pub fn wheel_state_all(robot: &RobotId) -> String {
     format!("{ROOT}/{robot}/wheel/*/state")
+}
+
+/// The robot id the hardware space uses; refused as a robot id by
+/// [`robot_id_allowed`].
+pub const HW: &str = "hw";
+
+/// A robot id may not collide with the reserved `hw` chunk.
+pub fn robot_id_allowed(robot: &RobotId) -> bool {
+    robot.as_str() != HW
+}
+
+/// `newheel/hw/<wheel>/command`: actuator commands to a module.
+pub fn hw_command(wheel: &WheelId) -> String {
+    format!("{ROOT}/{HW}/{wheel}/command")
+}
+
+/// `newheel/hw/<wheel>/sensors`: a module's sensor readings.
+pub fn hw_sensors(wheel: &WheelId) -> String {
+    format!("{ROOT}/{HW}/{wheel}/sensors")
+}
+
+/// `newheel/hw/<wheel>/coupling`: which robot a module is plugged into.
+pub fn hw_coupling(wheel: &WheelId) -> String {
+    format!("{ROOT}/{HW}/{wheel}/coupling")
 }
 
 /// A wheel liveliness key, parsed.

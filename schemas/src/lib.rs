@@ -13,6 +13,8 @@
 //! - [`geometry`] — `Vec2`, `Pose2`, `Twist2`, `Mount` (REP-103 frames, SI).
 //! - [`wheel`] — what a wheel advertises (`WheelInfo`: mount, `WheelLimits`,
 //!   `FailureFlags`), is told (`WheelSetpoint`) and reports (`WheelState`).
+//! - [`hardware`] — a module's hardware interface (`Coupling`,
+//!   `ActuatorCommand`, `SensorReading`), keyed by module id.
 //! - [`command`] — `Command` and `CommandReply`, the mode names.
 //! - [`status`] — `RobotStatus`.
 //! - [`codec`] — postcard (the compact default) and JSON, both strict and
@@ -24,14 +26,19 @@
 pub mod codec;
 pub mod command;
 pub mod geometry;
+pub mod hardware;
 pub mod ids;
 pub mod keys;
 pub mod status;
 pub mod wheel;
 
 pub use codec::{CodecError, MAX_PAYLOAD_BYTES, WireFormat, decode, encode};
-pub use command::{Command, CommandReply, ErrorCode, ModeRequest, MotionMode};
+pub use command::{
+    Command, CommandReply, DriveCommand, ErrorCode, FailCommand, GotoCommand, ModeCommand,
+    ModeRequest, MotionMode, WheelCommand,
+};
 pub use geometry::{Mount, Pose2, Twist2, Vec2};
+pub use hardware::{ActuatorCommand, Coupling, FaultBits, SensorReading};
 pub use ids::{IdError, InstanceId, RobotId, WheelId};
 pub use status::{Fault, RobotStatus, WheelStatus};
 pub use wheel::{FailureFlags, FailureKind, WheelInfo, WheelLimits, WheelSetpoint, WheelState};

@@ -40,10 +40,10 @@ pub struct Fault {
     /// Body time, s.
     pub t: f64,
     /// The wheel concerned, if any.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default)]
     pub wheel: Option<WheelId>,
     /// What failed, if a failure.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default)]
     pub kind: Option<FailureKind>,
     /// What happened and why, for people.
     pub message: String,
@@ -79,6 +79,8 @@ pub struct RobotStatus {
     pub wheels: Vec<WheelStatus>,
     /// Wheels the strategy recommends ejecting.
     pub eject_recommended: Vec<WheelId>,
+    /// Wheels ejected from this robot (no longer part of its model).
+    pub ejected: Vec<WheelId>,
     /// Recent faults and what was done about them, oldest first.
     pub faults: Vec<Fault>,
 }

@@ -136,12 +136,20 @@ pub struct WheelInfo {
     pub limits: WheelLimits,
     /// Which actuators have failed.
     pub failures: FailureFlags,
+    /// Period of the wheel's state stream, s; the body's watchdog counts in
+    /// these periods.
+    pub state_period: f64,
+    /// Revision of this info; [`WheelState::info_rev`] tells when it changed.
+    pub rev: u32,
 }
 
 /// What the body tells one wheel each control tick
 /// (`newheel/<robot>/wheel/<wheel>/setpoint`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct WheelSetpoint {
+    /// The wheel process this setpoint is for: a wheel ignores setpoints
+    /// addressed to another instance (a refused duplicate id never drives).
+    pub instance: InstanceId,
     /// Monotonic sequence number from the body agent.
     pub seq: u64,
     /// Body time at which it was computed, s.
@@ -165,6 +173,9 @@ pub struct WheelSetpoint {
 /// What a wheel reports each period (`newheel/<robot>/wheel/<wheel>/state`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct WheelState {
+    /// The wheel process reporting (the body ignores states from an
+    /// instance it did not admit).
+    pub instance: InstanceId,
     /// Monotonic sequence number from the wheel agent.
     pub seq: u64,
     /// Wheel time at which it was sampled, s.
@@ -183,4 +194,8 @@ pub struct WheelState {
     pub holding: bool,
     /// Current failure flags.
     pub failures: FailureFlags,
+    /// Revision of the wheel's `WheelInfo`; it changes whenever the info
+    /// does (a new mount, new failure flags), telling the body to fetch it
+    /// again.
+    pub info_rev: u32,
 }

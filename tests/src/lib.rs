@@ -7,10 +7,14 @@
 //!   smoke test of its own, which makes cargo build it before any test runs);
 //! - [`repo_root`] and [`robot_file`]: the shipped example files;
 //! - [`ChildGuard`]: a child process killed, by pid, when the guard drops,
-//!   so a failing test never leaves a process behind.
+//!   so a failing test never leaves a process behind;
+//! - [`net`]: a per-test listening hub on `tcp/127.0.0.1:0`, agents in
+//!   process or as child processes, status and command helpers.
 
 // Test support: a panic is how a test reports a broken harness.
 #![allow(clippy::expect_used, clippy::unwrap_used)]
+
+pub mod net;
 
 use std::path::PathBuf;
 use std::process::{Child, Command, Output};

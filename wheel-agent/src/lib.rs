@@ -1,4 +1,25 @@
-//! # newheel-wheel-agent
+//! # newheel-wheel-agent: one agent per NeWheel module
 //!
-//! The wheel agent of newheel. This crate is a workspace member that builds;
-//! its state machine and Zenoh shell arrive with the agents issue.
+//! It announces the module on the Zenoh network (a liveliness token whose
+//! key carries a per-process instance id, and an info queryable declared
+//! before it: mount, radius, limits, failure flags), takes setpoints from
+//! its body and runs the module's local controller against its hardware.
+//!
+//! Layout:
+//! - [`controller`] — the local controller: steering position and drive
+//!   speed loops (feed-forward + PI), rate and acceleration limits, cosine
+//!   scaling, setpoint lifetime. Pure, time passed in.
+//! - [`core`] — the agent's state machine (events in, actions out): coupling
+//!   changes (join, leave, move), failure flags from the hardware, state.
+//! - [`hardware`] — the `Hardware` trait, the ideal actuator model and the
+//!   simulator's interface over Zenoh.
+//! - [`agent`] — the Zenoh shell: `run(config, session, shutdown)`.
+//! - [`args`] — the command line.
+
+pub mod agent;
+pub mod args;
+pub mod controller;
+pub mod core;
+pub mod hardware;
+
+pub use agent::{HardwareKind, WheelAgentConfig, run};

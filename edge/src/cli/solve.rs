@@ -10,7 +10,7 @@ use newheel_schemas::{ModeRequest, Twist2, Vec2};
 use serde::Serialize;
 
 use super::emit;
-use super::parse::{FailSpec, parse_fail, parse_pair, parse_triple};
+use super::parse::{FailSpec, parse_fail, parse_mode, parse_pair, parse_triple};
 use crate::description::RobotDescription;
 use crate::geom::icr_of;
 use crate::model::RobotModel;
@@ -45,11 +45,6 @@ pub struct SolveArgs {
     /// Print one JSON object instead of a table.
     #[arg(long)]
     pub json: bool,
-}
-
-fn parse_mode(s: &str) -> Result<ModeRequest, String> {
-    ModeRequest::parse(s)
-        .ok_or_else(|| format!("{s:?} is not auto, omni, ackermann, tricycle or diff"))
 }
 
 /// One wheel in the report.

@@ -41,6 +41,23 @@ pub use codec::{
 pub use logging::init_logging;
 pub use session::{listening_locators, open_session, open_with_config};
 
+/// A per-process instance id (for liveliness keys): the start time in
+/// milliseconds since the Unix epoch in the top 48 bits and 16 random bits
+/// (from the OS's randomly keyed hasher and the pid) below. Instance ids
+/// therefore order by start time, which lets the older of two body agents
+/// of one robot keep it.
+pub fn random_instance() -> newheel_schemas::InstanceId {
+    use std::hash::{BuildHasher, Hasher};
+    let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+    h.write_u32(std::process::id());
+    let ms = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_millis() as u64)
+        .unwrap_or(0);
+    h.write_u64(ms);
+    newheel_schemas::InstanceId(((ms & 0xFFFF_FFFF_FFFF) << 16) | (h.finish() & 0xFFFF))
+}
+
 /// Why a Zenoh-side operation of newheel failed.
 #[derive(Debug, thiserror::Error)]
 pub enum NetError {

@@ -1,0 +1,486 @@
+//! The body agent's Zenoh shell. It only translates between the network
+//! and [`BodyCore`]:
+//! - wheel liveliness (subscriber with history) and info fetches (queries
+//!   with retries) become events through one bounded channel;
+//! - wheel states land in a latest-wins map drained every tick;
+//! - `cmd_vel` is a latest-wins slot with a wake-up;
+//! - `cmd` queries wait in a small bounded queue; when it is full the
+//!   query is answered `busy` at once rather than blocking Zenoh;
+//! - `status` queries are answered from the latest snapshot straight from
+//!   the callback, so they stay answerable under load.
+
+use std::collections::HashMap;
+use std::future::Future;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use newheel_edge::net::{
+    decode_payload, decode_sample, encode_payload, format_of, parameters_want_json,
+};
+use newheel_schemas::{
+    Command, CommandReply, DriveCommand, ErrorCode, InstanceId, RobotStatus, WheelId, WheelInfo,
+    WheelState, WireFormat, keys,
+};
+use tokio::sync::{Notify, mpsc};
+use tokio::time::MissedTickBehavior;
+use zenoh::Session;
+use zenoh::Wait;
+use zenoh::pubsub::Publisher;
+use zenoh::qos::{CongestionControl, Priority};
+use zenoh::query::Query;
+use zenoh::sample::SampleKind;
+
+use crate::core::{BodyAction, BodyConfig, BodyCore, BodyEvent};
+
+/// Everything a body agent runs with.
+#[derive(Debug, Clone)]
+pub struct BodyAgentConfig {
+    /// The core's configuration.
+    pub core: BodyConfig,
+    /// Status publication period.
+    pub status_period: Duration,
+    /// Attempts at fetching a wheel's info.
+    pub info_attempts: u32,
+    /// Timeout of one info query.
+    pub info_timeout: Duration,
+    /// How long to look for another body of the same robot at start.
+    pub duplicate_probe: Duration,
+    /// This process's instance id.
+    pub instance: InstanceId,
+}
+
+impl BodyAgentConfig {
+    /// Defaults around `core`.
+    pub fn new(core: BodyConfig, instance: InstanceId) -> Self {
+        BodyAgentConfig {
+            core,
+            status_period: Duration::from_millis(100),
+            info_attempts: 5,
+            info_timeout: Duration::from_millis(500),
+            duplicate_probe: Duration::from_millis(300),
+            instance,
+        }
+    }
+}
+
+/// Depth of the command queue; beyond it commands are answered `busy`.
+pub const COMMAND_QUEUE: usize = 64;
+/// Depth of the discovery event queue.
+pub const EVENT_QUEUE: usize = 1024;
+
+#[derive(Debug, Clone, Copy)]
+struct Clock(Instant);
+
+impl Clock {
+    fn now(&self) -> f64 {
+        self.0.elapsed().as_secs_f64()
+    }
+}
+
+#[derive(Debug, Default)]
+struct CmdVelSlot {
+    latest: Mutex<Option<DriveCommand>>,
+    wake: Notify,
+}
+
+/// Answers a command query on the robot's own `cmd` key (a wildcard query
+/// gets the concrete key back, as Zenoh expects).
+fn reply(query: &Query, key: &str, reply: &CommandReply, json: bool) {
+    let format = if json {
+        WireFormat::Json
+    } else {
+        WireFormat::Postcard
+    };
+    match encode_payload(reply, format) {
+        Ok((payload, encoding)) => {
+            if let Err(e) = query.reply(key, payload).encoding(encoding).wait() {
+                tracing::warn!("command reply failed: {e}");
+            }
+        }
+        Err(e) => tracing::warn!("command reply not encoded: {e:#}"),
+    }
+}
+
+/// The query asked in JSON (payload or `format=json`): answer in JSON.
+fn wants_json(query: &Query) -> bool {
+    parameters_want_json(query.parameters())
+        || query
+            .encoding()
+            .is_some_and(|e| format_of(e) == WireFormat::Json)
+}
+
+async fn other_bodies(session: &Session, cfg: &BodyAgentConfig) -> Result<Vec<InstanceId>> {
+    let replies = session
+        .liveliness()
+        .get(keys::body_alive_all(&cfg.core.robot))
+        .timeout(cfg.duplicate_probe)
+        .await
+        .map_err(anyhow::Error::from_boxed)
+        .context("looking for other body agents")?;
+    let mut found = Vec::new();
+    while let Ok(r) = replies.recv_async().await {
+        if let Ok(sample) = r.result()
+            && let Some(inst) = sample
+                .key_expr()
+                .as_str()
+                .rsplit('/')
+                .next()
+                .and_then(InstanceId::from_chunk)
+            && inst != cfg.instance
+        {
+            found.push(inst);
+        }
+    }
+    Ok(found)
+}
+
+fn spawn_fetch(
+    session: &Session,
+    cfg: &BodyAgentConfig,
+    wheel: WheelId,
+    instance: InstanceId,
+    tx: mpsc::Sender<BodyEvent>,
+) {
+    let session = session.clone();
+    let key = keys::wheel_info(&cfg.core.robot, &wheel);
+    let (attempts, timeout) = (cfg.info_attempts, cfg.info_timeout);
+    tokio::spawn(async move {
+        for attempt in 1..=attempts {
+            let replies = match session.get(key.as_str()).timeout(timeout).await {
+                Ok(r) => r,
+                Err(e) => {
+                    tracing::warn!("{wheel}: info query failed: {e}");
+                    return;
+                }
+            };
+            while let Ok(r) = replies.recv_async().await {
+                match r.result() {
+                    Ok(sample) => match decode_sample::<WheelInfo>(sample) {
+                        Ok(info) if info.instance == instance => {
+                            let _ = tx.send(BodyEvent::WheelInfo(info)).await;
+                            return;
+                        }
+                        Ok(info) => tracing::debug!(
+                            "{wheel}: info from instance {} (want {instance})",
+                            info.instance
+                        ),
+                        Err(e) => {
+                            tracing::warn!("{wheel}: undecodable info: {e:#}");
+                        }
+                    },
+                    Err(e) => tracing::debug!(
+                        "{wheel}: info error reply: {:?}",
+                        e.payload().try_to_string()
+                    ),
+                }
+            }
+            tracing::debug!("{wheel}: no info on attempt {attempt}");
+        }
+        tracing::warn!("{wheel}: no info after {attempts} attempts; ignoring its token");
+    });
+}
+
+/// Runs a body agent on `session` until `shutdown` resolves.
+pub async fn run(
+    config: BodyAgentConfig,
+    session: Session,
+    shutdown: impl Future<Output = ()>,
+) -> Result<()> {
+    let robot = config.core.robot.clone();
+    if !keys::robot_id_allowed(&robot) {
+        bail!("robot id {robot:?} is reserved");
+    }
+    let others = other_bodies(&session, &config).await?;
+    if let Some(other) = others.first() {
+        bail!(
+            "robot {robot} already has a body agent (instance {other}); refusing to start a second one"
+        );
+    }
+    let clock = Clock(Instant::now());
+    let mut core = BodyCore::new(config.core.clone());
+    let _token = session
+        .liveliness()
+        .declare_token(keys::body_alive(&robot, config.instance))
+        .await
+        .map_err(anyhow::Error::from_boxed)
+        .context("declaring the body token")?;
+
+    // Discovery events: liveliness and info results share one bounded queue.
+    let (ev_tx, mut ev_rx) = mpsc::channel::<BodyEvent>(EVENT_QUEUE);
+    let live_tx = ev_tx.clone();
+    let _wheels = session
+        .liveliness()
+        .declare_subscriber(keys::wheel_alive_all(&robot))
+        .history(true)
+        .callback(move |sample| {
+            let Some(k) = keys::parse_wheel_alive(sample.key_expr().as_str()) else {
+                return;
+            };
+            let ev = match sample.kind() {
+                SampleKind::Put => BodyEvent::WheelAlive {
+                    wheel: k.wheel,
+                    instance: k.instance,
+                },
+                SampleKind::Delete => BodyEvent::WheelGone {
+                    wheel: k.wheel,
+                    instance: k.instance,
+                },
+            };
+            if live_tx.try_send(ev).is_err() {
+                tracing::error!("discovery queue full: a liveliness event was dropped");
+            }
+        })
+        .await
+        .map_err(anyhow::Error::from_boxed)
+        .context("declaring the wheel liveliness subscriber")?;
+
+    // Other bodies of this robot appearing later: the higher instance id
+    // (the later start, see `random_instance`) yields, so exactly one body
+    // drives the wheels and it is the one that was there first.
+    let (dup_tx, mut dup_rx) = mpsc::channel::<InstanceId>(8);
+    let me = config.instance;
+    let _bodies = session
+        .liveliness()
+        .declare_subscriber(keys::body_alive_all(&robot))
+        .callback(move |sample| {
+            if sample.kind() == SampleKind::Put
+                && let Some(inst) = sample
+                    .key_expr()
+                    .as_str()
+                    .rsplit('/')
+                    .next()
+                    .and_then(InstanceId::from_chunk)
+                && inst != me
+            {
+                let _ = dup_tx.try_send(inst);
+            }
+        })
+        .await
+        .map_err(anyhow::Error::from_boxed)
+        .context("declaring the body liveliness subscriber")?;
+
+    // Wheel states: latest wins per wheel process (a refused duplicate id
+    // must not overwrite the admitted wheel's state). Drained every tick.
+    let states: Arc<Mutex<HashMap<(WheelId, InstanceId), WheelState>>> = Arc::default();
+    let sink = states.clone();
+    let _states = session
+        .declare_subscriber(keys::wheel_state_all(&robot))
+        .callback(move |sample| {
+            let Some((_, wheel)) = keys::parse_wheel_leaf(sample.key_expr().as_str(), "state")
+            else {
+                return;
+            };
+            match decode_sample::<WheelState>(&sample) {
+                Ok(s) => {
+                    if let Ok(mut m) = sink.lock() {
+                        m.insert((wheel, s.instance), s);
+                    }
+                }
+                Err(e) => tracing::debug!("bad state from {wheel}: {e:#}"),
+            }
+        })
+        .await
+        .map_err(anyhow::Error::from_boxed)
+        .context("declaring the state subscriber")?;
+
+    // Teleop: latest wins.
+    let cmd_vel = Arc::new(CmdVelSlot::default());
+    let slot = cmd_vel.clone();
+    let _cmd_vel = session
+        .declare_subscriber(keys::cmd_vel(&robot))
+        .callback(move |sample| match decode_sample::<DriveCommand>(&sample) {
+            Ok(d) => {
+                if let Ok(mut g) = slot.latest.lock() {
+                    *g = Some(d);
+                }
+                slot.wake.notify_one();
+            }
+            Err(e) => tracing::debug!("bad cmd_vel: {e:#}"),
+        })
+        .await
+        .map_err(anyhow::Error::from_boxed)
+        .context("declaring the cmd_vel subscriber")?;
+
+    // Commands: a bounded queue; answered `busy` when full.
+    let (cmd_tx, mut cmd_rx) = mpsc::channel::<Query>(COMMAND_QUEUE);
+    let cmd_key = keys::cmd(&robot);
+    let busy_key = cmd_key.clone();
+    let _cmd = session
+        .declare_queryable(keys::cmd(&robot))
+        .callback(move |query| {
+            if let Err(mpsc::error::TrySendError::Full(q) | mpsc::error::TrySendError::Closed(q)) =
+                cmd_tx.try_send(query)
+            {
+                let json = wants_json(&q);
+                reply(
+                    &q,
+                    &busy_key,
+                    &CommandReply::error(ErrorCode::Busy, "command queue full; try again"),
+                    json,
+                );
+            }
+        })
+        .await
+        .map_err(anyhow::Error::from_boxed)
+        .context("declaring the command queryable")?;
+
+    // Status: answered from the latest snapshot.
+    let snapshot: Arc<Mutex<RobotStatus>> = Arc::new(Mutex::new(core.status(0.0)));
+    let served = snapshot.clone();
+    let status_key = keys::status(&robot);
+    let _status_q = session
+        .declare_queryable(keys::status(&robot))
+        .callback(move |query| {
+            let status = served.lock().ok().map(|g| g.clone());
+            let Some(status) = status else { return };
+            let format = if wants_json(&query) {
+                WireFormat::Json
+            } else {
+                WireFormat::Postcard
+            };
+            match encode_payload(&status, format) {
+                Ok((payload, encoding)) => {
+                    if let Err(e) = query
+                        .reply(status_key.as_str(), payload)
+                        .encoding(encoding)
+                        .wait()
+                    {
+                        tracing::warn!("status reply failed: {e}");
+                    }
+                }
+                Err(e) => tracing::warn!("status not encoded: {e:#}"),
+            }
+        })
+        .await
+        .map_err(anyhow::Error::from_boxed)
+        .context("declaring the status queryable")?;
+    let status_pub = session
+        .declare_publisher(keys::status(&robot))
+        .congestion_control(CongestionControl::Drop)
+        .priority(Priority::Data)
+        .await
+        .map_err(anyhow::Error::from_boxed)
+        .context("declaring the status publisher")?;
+
+    tracing::info!(
+        "body agent for robot {robot} running (instance {})",
+        config.instance
+    );
+    let mut setpoints: HashMap<WheelId, Publisher<'static>> = HashMap::new();
+    let mut actions: Vec<BodyAction> = Vec::new();
+    let mut tick =
+        tokio::time::interval(Duration::from_secs_f64(config.core.tick_period.max(1e-3)));
+    tick.set_missed_tick_behavior(MissedTickBehavior::Skip);
+    let mut status_tick = tokio::time::interval(config.status_period);
+    status_tick.set_missed_tick_behavior(MissedTickBehavior::Skip);
+    tokio::pin!(shutdown);
+    loop {
+        tokio::select! {
+            _ = &mut shutdown => break,
+            _ = tick.tick() => {
+                let now = clock.now();
+                let drained: Vec<((WheelId, InstanceId), WheelState)> =
+                    states.lock().map(|mut m| m.drain().collect()).unwrap_or_default();
+                for ((wheel, _), state) in drained {
+                    core.handle(now, BodyEvent::WheelState { wheel, state }, &mut actions);
+                }
+                core.handle(now, BodyEvent::Tick, &mut actions);
+            }
+            _ = status_tick.tick() => {
+                let status = core.status(clock.now());
+                publish_status(&status_pub, &status).await;
+                if let Ok(mut g) = snapshot.lock() {
+                    *g = status;
+                }
+            }
+            Some(ev) = ev_rx.recv() => {
+                core.handle(clock.now(), ev, &mut actions);
+            }
+            Some(query) = cmd_rx.recv() => {
+                let json = wants_json(&query);
+                let answer = match query.payload() {
+                    None => CommandReply::error(ErrorCode::Malformed, "the command travels as the query payload; none was given"),
+                    Some(p) => match decode_payload::<Command>(p, query.encoding().unwrap_or(&zenoh::bytes::Encoding::default())) {
+                        Ok(cmd) => core.command(clock.now(), cmd, &mut actions),
+                        Err(e) => CommandReply::error(ErrorCode::Malformed, format!("{e:#}")),
+                    },
+                };
+                reply(&query, &cmd_key, &answer, json);
+                if let Ok(mut g) = snapshot.lock() {
+                    *g = core.status(clock.now());
+                }
+            }
+            _ = cmd_vel.wake.notified() => {
+                let d = cmd_vel.latest.lock().ok().and_then(|mut g| g.take());
+                if let Some(d) = d {
+                    let now = clock.now();
+                    core.handle(now, BodyEvent::CmdVel(d), &mut actions);
+                }
+            }
+            Some(other) = dup_rx.recv() => {
+                if other < config.instance {
+                    bail!("robot {robot} already has a body agent (instance {other}, started earlier); this one (instance {}) refuses to run", config.instance);
+                }
+                tracing::warn!("robot {robot}: another body agent (instance {other}) appeared; it will yield");
+            }
+        }
+        perform(&session, &config, &mut actions, &mut setpoints, &ev_tx).await;
+    }
+    Ok(())
+}
+
+async fn publish_status(publisher: &Publisher<'static>, status: &RobotStatus) {
+    match encode_payload(status, WireFormat::Postcard) {
+        Ok((payload, encoding)) => {
+            if let Err(e) = publisher.put(payload).encoding(encoding).await {
+                tracing::warn!("status not published: {e}");
+            }
+        }
+        Err(e) => tracing::warn!("status not encoded: {e:#}"),
+    }
+}
+
+async fn perform(
+    session: &Session,
+    cfg: &BodyAgentConfig,
+    actions: &mut Vec<BodyAction>,
+    setpoints: &mut HashMap<WheelId, Publisher<'static>>,
+    ev_tx: &mpsc::Sender<BodyEvent>,
+) {
+    for action in actions.drain(..) {
+        match action {
+            BodyAction::FetchInfo { wheel, instance } => {
+                spawn_fetch(session, cfg, wheel, instance, ev_tx.clone())
+            }
+            BodyAction::Setpoint { wheel, setpoint } => {
+                if !setpoints.contains_key(&wheel) {
+                    match session
+                        .declare_publisher(keys::wheel_setpoint(&cfg.core.robot, &wheel))
+                        .priority(Priority::RealTime)
+                        .express(true)
+                        .congestion_control(CongestionControl::Drop)
+                        .await
+                    {
+                        Ok(p) => {
+                            setpoints.insert(wheel.clone(), p);
+                        }
+                        Err(e) => {
+                            tracing::warn!("{wheel}: setpoint publisher: {e}");
+                            continue;
+                        }
+                    }
+                }
+                if let (Some(p), Ok((payload, encoding))) = (
+                    setpoints.get(&wheel),
+                    encode_payload(&setpoint, WireFormat::Postcard),
+                ) && let Err(e) = p.put(payload).encoding(encoding).await
+                {
+                    tracing::warn!("{wheel}: setpoint not sent: {e}");
+                }
+            }
+            BodyAction::Log(m) => tracing::info!("{}: {m}", cfg.core.robot),
+            BodyAction::Warn(m) => tracing::warn!("{}: {m}", cfg.core.robot),
+        }
+    }
+}

@@ -1,0 +1,90 @@
+//! Command-line arguments of `body-agent`.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::Parser;
+use newheel_edge::description::RobotDescription;
+use newheel_edge::net::ZenohArgs;
+use newheel_schemas::RobotId;
+
+use crate::agent::BodyAgentConfig;
+use crate::core::BodyConfig;
+
+/// The body agent of one robot: discovers its wheels on the Zenoh network,
+/// builds the kinematic model from what they advertise, picks the motion
+/// mode from their failure flags, and turns body motion into per-wheel
+/// setpoints. It reconfigures on every join, leave, failure and ejection
+/// without restarting.
+///
+/// Commands: `newheel/<robot>/cmd` (query), `newheel/<robot>/cmd_vel`
+/// (put); status: `newheel/<robot>/status` (query, and published at 10 Hz).
+#[derive(Debug, Parser)]
+#[command(name = "body-agent", version, about, long_about = None)]
+pub struct Args {
+    /// Robot id (letters, digits, '_', '-', '.').
+    #[arg(long)]
+    pub robot: RobotId,
+    /// Robot description (TOML) for the body's mass properties (mass,
+    /// inertia, centre of mass); wheels always come from the network.
+    #[arg(long, value_name = "FILE.toml")]
+    pub description: Option<PathBuf>,
+    /// Control rate, Hz.
+    #[arg(long, default_value_t = 50.0)]
+    pub rate: f64,
+    /// A wheel whose state is silent for this many of its periods is
+    /// treated as lost.
+    #[arg(long, default_value_t = 3.0)]
+    pub watchdog_periods: f64,
+    /// Lifetime of each setpoint, s: a wheel whose setpoints stop for this
+    /// long stops driving and holds its steering.
+    #[arg(long, default_value_t = 0.25)]
+    pub setpoint_lifetime: f64,
+    /// A teleop twist on cmd_vel older than this stops the robot, s.
+    #[arg(long, default_value_t = 0.5)]
+    pub cmd_vel_timeout: f64,
+    /// Go-to planner: largest speed, m/s.
+    #[arg(long, default_value_t = 0.5)]
+    pub max_speed: f64,
+    /// Go-to planner: largest yaw rate, rad/s.
+    #[arg(long, default_value_t = 0.8)]
+    pub max_yaw_rate: f64,
+    /// Zenoh connection.
+    #[command(flatten)]
+    pub zenoh: ZenohArgs,
+}
+
+impl Args {
+    /// The agent configuration, checked.
+    pub fn to_config(&self) -> Result<BodyAgentConfig> {
+        for (name, v) in [
+            ("--rate", self.rate),
+            ("--watchdog-periods", self.watchdog_periods),
+            ("--setpoint-lifetime", self.setpoint_lifetime),
+            ("--cmd-vel-timeout", self.cmd_vel_timeout),
+            ("--max-speed", self.max_speed),
+            ("--max-yaw-rate", self.max_yaw_rate),
+        ] {
+            anyhow::ensure!(
+                v.is_finite() && v > 0.0,
+                "{name} must be a positive number, got {v}"
+            );
+        }
+        let mut core = BodyConfig::new(self.robot.clone());
+        core.tick_period = 1.0 / self.rate;
+        core.watchdog_periods = self.watchdog_periods;
+        core.setpoint_lifetime = self.setpoint_lifetime;
+        core.cmd_vel_timeout = self.cmd_vel_timeout;
+        core.planner.max_speed = self.max_speed;
+        core.planner.max_yaw_rate = self.max_yaw_rate;
+        if let Some(path) = &self.description {
+            let model = RobotDescription::load_model(path)
+                .with_context(|| format!("reading {}", path.display()))?;
+            core.body = model.body().clone();
+        }
+        Ok(BodyAgentConfig::new(
+            core,
+            newheel_edge::net::random_instance(),
+        ))
+    }
+}

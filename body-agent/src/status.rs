@@ -1,0 +1,60 @@
+//! The robot's status as the body sees it.
+
+use newheel_edge::geom::icr_of;
+use newheel_schemas::{PROTOCOL_VERSION, RobotStatus, Vec2, WheelStatus};
+
+use crate::core::BodyCore;
+
+impl BodyCore {
+    /// The status at body time `now` s.
+    pub fn status(&self, now: f64) -> RobotStatus {
+        let control = self.control.as_ref();
+        let model = control.map(|c| c.model());
+        let mut wheels = Vec::new();
+        let mut ejected = Vec::new();
+        for e in self.roster.entries() {
+            if e.ejected {
+                ejected.push(e.info.id.clone());
+                continue;
+            }
+            let f = e.failures();
+            let index = model.and_then(|m| m.index_of(&e.info.id));
+            let (target_heading, target_speed, residual) = match (control, index) {
+                (Some(c), Some(i)) => c.last_outputs(i),
+                _ => (f64::NAN, 0.0, 0.0),
+            };
+            wheels.push(WheelStatus {
+                id: e.info.id.clone(),
+                online: e.online,
+                mount: e.info.mount,
+                steer_failed: f.steer_failed,
+                drive_failed: f.drive_failed,
+                heading: e.state.map_or(f64::NAN, |s| s.heading),
+                speed: e.state.map_or(0.0, |s| s.speed),
+                target_heading,
+                target_speed,
+                residual,
+            });
+        }
+        let solution = control.map(|c| c.solution());
+        RobotStatus {
+            protocol: PROTOCOL_VERSION,
+            robot: self.cfg.robot.clone(),
+            t: now,
+            requested_mode: self.request,
+            mode: self.mode,
+            dof: solution.map_or(0, |s| s.dof()),
+            icr: icr_of(self.last_cmd, 1e-6).map(|c| Vec2 { x: c.x, y: c.y }),
+            pose: self.odom.pose,
+            twist: self.twist,
+            goal: self.goal,
+            goal_reached: self.goal_reached,
+            wheels,
+            eject_recommended: solution.map_or_else(Vec::new, |s| {
+                s.eject.iter().map(|(w, _)| w.clone()).collect()
+            }),
+            ejected,
+            faults: self.faults.iter().cloned().collect(),
+        }
+    }
+}

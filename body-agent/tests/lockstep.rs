@@ -1,0 +1,379 @@
+//! The body and wheel state machines stepped together in one process, with
+//! no network: discovery, reconfiguration, commands, the watchdog. The
+//! same wiring the simulator's fast mode uses.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::collections::HashSet;
+
+use newheel_body_agent::{BodyAction, BodyConfig, BodyCore, BodyEvent};
+use newheel_schemas::{
+    Command, CommandReply, Coupling, DriveCommand, ErrorCode, FailCommand, FailureKind,
+    GotoCommand, InstanceId, ModeCommand, ModeRequest, MotionMode, Mount, RobotId, WheelCommand,
+    WheelId, WheelLimits,
+};
+use newheel_wheel_agent::core::{WheelAction, WheelCore, WheelCoreConfig, WheelEvent};
+use newheel_wheel_agent::hardware::{Hardware, IdealHardware};
+
+struct Module {
+    core: WheelCore,
+    hw: IdealHardware,
+    /// Deliver this module's states to the body (false = frozen).
+    talking: bool,
+}
+
+struct World {
+    body: BodyCore,
+    modules: Vec<Module>,
+    t: f64,
+    dt: f64,
+    body_out: Vec<BodyAction>,
+}
+
+fn robot() -> RobotId {
+    RobotId::new("r1").unwrap()
+}
+
+const SQUARE: [(f64, f64); 4] = [(0.3, 0.3), (-0.3, 0.3), (-0.3, -0.3), (0.3, -0.3)];
+
+impl World {
+    fn new() -> Self {
+        World {
+            body: BodyCore::new(BodyConfig::new(robot())),
+            modules: Vec::new(),
+            t: 0.0,
+            dt: 0.02,
+            body_out: Vec::new(),
+        }
+    }
+
+    fn plug(&mut self, id: &str, x: f64, y: f64) {
+        let cfg = WheelCoreConfig::new(
+            WheelId::new(id).unwrap(),
+            InstanceId(self.modules.len() as u64 + 1),
+            WheelLimits::default(),
+        );
+        let mut m = Module {
+            core: WheelCore::new(cfg),
+            hw: IdealHardware::new(WheelLimits::default()),
+            talking: true,
+        };
+        let mut acts = Vec::new();
+        m.core.handle(
+            self.t,
+            WheelEvent::Coupling(Coupling {
+                robot: Some(robot()),
+                mount: Mount { x, y, yaw: 0.0 },
+            }),
+            &mut acts,
+        );
+        self.modules.push(m);
+        let i = self.modules.len() - 1;
+        self.route_wheel(i, acts);
+    }
+
+    fn unplug(&mut self, id: &str) {
+        let i = self.index(id);
+        let mut acts = Vec::new();
+        self.modules[i].core.handle(
+            self.t,
+            WheelEvent::Coupling(Coupling {
+                robot: None,
+                mount: Mount::default(),
+            }),
+            &mut acts,
+        );
+        self.route_wheel(i, acts);
+    }
+
+    fn index(&self, id: &str) -> usize {
+        self.modules
+            .iter()
+            .position(|m| m.core.id().as_str() == id)
+            .unwrap()
+    }
+
+    fn route_wheel(&mut self, i: usize, acts: Vec<WheelAction>) {
+        let t = self.t;
+        for a in acts {
+            match a {
+                WheelAction::Join { info, .. } => {
+                    self.body.handle(
+                        t,
+                        BodyEvent::WheelAlive {
+                            wheel: info.id.clone(),
+                            instance: info.instance,
+                        },
+                        &mut self.body_out,
+                    );
+                }
+                WheelAction::Leave { .. } => {
+                    let id = self.modules[i].core.id().clone();
+                    let inst = self.modules[i].core.config().instance;
+                    self.body.handle(
+                        t,
+                        BodyEvent::WheelGone {
+                            wheel: id,
+                            instance: inst,
+                        },
+                        &mut self.body_out,
+                    );
+                }
+                WheelAction::Actuate(cmd) => self.modules[i].hw.write(&cmd, t),
+                WheelAction::PublishState { state, .. } => {
+                    if self.modules[i].talking {
+                        let wheel = self.modules[i].core.id().clone();
+                        self.body.handle(
+                            t,
+                            BodyEvent::WheelState { wheel, state },
+                            &mut self.body_out,
+                        );
+                    }
+                }
+                WheelAction::UpdateInfo(_) => {}
+            }
+        }
+        self.route_body();
+    }
+
+    fn route_body(&mut self) {
+        while !self.body_out.is_empty() {
+            let acts: Vec<BodyAction> = std::mem::take(&mut self.body_out);
+            for a in acts {
+                match a {
+                    BodyAction::FetchInfo { wheel, .. } => {
+                        if let Some(info) = self
+                            .modules
+                            .iter()
+                            .find(|m| m.core.id() == &wheel)
+                            .and_then(|m| m.core.info())
+                        {
+                            self.body.handle(
+                                self.t,
+                                BodyEvent::WheelInfo(info),
+                                &mut self.body_out,
+                            );
+                        }
+                    }
+                    BodyAction::Setpoint { wheel, setpoint } => {
+                        if let Some(i) = self.modules.iter().position(|m| m.core.id() == &wheel) {
+                            let mut acts = Vec::new();
+                            self.modules[i].core.handle(
+                                self.t,
+                                WheelEvent::Setpoint(setpoint),
+                                &mut acts,
+                            );
+                            for act in acts {
+                                if let WheelAction::Actuate(cmd) = act {
+                                    self.modules[i].hw.write(&cmd, self.t);
+                                }
+                            }
+                        }
+                    }
+                    BodyAction::Log(_) | BodyAction::Warn(_) => {}
+                }
+            }
+        }
+    }
+
+    fn step(&mut self) {
+        self.t += self.dt;
+        for i in 0..self.modules.len() {
+            let s = self.modules[i].hw.read(self.t);
+            let mut acts = Vec::new();
+            self.modules[i]
+                .core
+                .handle(self.t, WheelEvent::Sensors(s), &mut acts);
+            self.route_wheel(i, acts);
+        }
+        self.body
+            .handle(self.t, BodyEvent::Tick, &mut self.body_out);
+        self.route_body();
+    }
+
+    fn run_for(&mut self, secs: f64) {
+        let n = (secs / self.dt).round() as usize;
+        for _ in 0..n {
+            self.step();
+        }
+    }
+
+    fn command(&mut self, cmd: Command) -> CommandReply {
+        let r = self.body.command(self.t, cmd, &mut self.body_out);
+        self.route_body();
+        r
+    }
+
+    fn wheels_in_model(&self) -> HashSet<String> {
+        self.body
+            .model()
+            .map(|m| m.wheels().iter().map(|w| w.id.to_string()).collect())
+            .unwrap_or_default()
+    }
+
+    fn square() -> Self {
+        let mut w = World::new();
+        for (k, (x, y)) in SQUARE.iter().enumerate() {
+            w.plug(&format!("w{}", k + 1), *x, *y);
+        }
+        w.run_for(0.2);
+        w
+    }
+}
+
+fn goto(x: f64, y: f64, theta: f64) -> Command {
+    Command::Goto(GotoCommand { x, y, theta })
+}
+
+fn wheel(id: &str) -> WheelId {
+    WheelId::new(id).unwrap()
+}
+
+#[test]
+fn four_wheels_join_and_the_robot_reaches_a_goal() {
+    let mut w = World::square();
+    assert_eq!(w.wheels_in_model().len(), 4);
+    assert_eq!(w.body.solution().unwrap().mode, MotionMode::Omni);
+    let mount = w.body.model().unwrap().wheel(&wheel("w2")).unwrap().mount;
+    assert_eq!((mount.x, mount.y), (-0.3, 0.3));
+    assert!(matches!(
+        w.command(goto(1.0, 0.5, 1.0)),
+        CommandReply::Ack { .. }
+    ));
+    for _ in 0..1500 {
+        w.step();
+        if w.body.status(w.t).goal_reached {
+            break;
+        }
+    }
+    let s = w.body.status(w.t);
+    assert!(s.goal_reached, "pose {:?}", s.pose);
+    assert!((s.pose.x - 1.0).hypot(s.pose.y - 0.5) < 0.05);
+}
+
+#[test]
+fn reconfigures_on_join_leave_failure_and_ejection() {
+    let mut w = World::square();
+    w.plug("w5", 0.0, 0.45);
+    w.run_for(0.1);
+    assert_eq!(w.wheels_in_model().len(), 5);
+    w.unplug("w5");
+    w.run_for(0.1);
+    assert_eq!(w.wheels_in_model().len(), 4);
+    let r = w.command(Command::Fail(FailCommand {
+        wheel: wheel("w3"),
+        kind: FailureKind::Steer,
+    }));
+    assert!(matches!(r, CommandReply::Ack { .. }), "{r:?}");
+    assert_eq!(w.body.solution().unwrap().mode, MotionMode::Ackermann);
+    w.command(Command::Repair(WheelCommand { wheel: wheel("w3") }));
+    assert_eq!(w.body.solution().unwrap().mode, MotionMode::Omni);
+    w.command(Command::Eject(WheelCommand { wheel: wheel("w1") }));
+    assert_eq!(w.wheels_in_model().len(), 3);
+    assert!(w.body.status(w.t).ejected.contains(&wheel("w1")));
+    // The ejected wheel gets no more setpoints: it goes to holding.
+    w.run_for(0.5);
+    let i = w.index("w1");
+    let s = w.modules[i].hw.read(w.t);
+    assert!(s.wheel_speed.abs() < 1e-3);
+}
+
+#[test]
+fn keeps_driving_through_a_failure_mid_run() {
+    let mut w = World::square();
+    w.command(goto(1.5, 0.0, 0.0));
+    w.run_for(1.0);
+    w.command(Command::Fail(FailCommand {
+        wheel: wheel("w2"),
+        kind: FailureKind::Steer,
+    }));
+    // The goal survives the mode change: re-issue is not needed.
+    assert_eq!(w.body.solution().unwrap().mode, MotionMode::Ackermann);
+    for _ in 0..3000 {
+        w.step();
+        if w.body.status(w.t).goal_reached {
+            break;
+        }
+    }
+    let s = w.body.status(w.t);
+    assert!(s.goal_reached, "{:?}", s.pose);
+}
+
+#[test]
+fn watchdog_drops_a_silent_wheel_and_takes_it_back() {
+    let mut w = World::square();
+    let i = w.index("w4");
+    w.modules[i].talking = false;
+    // 3 periods of 20 ms, checked every 20 ms tick: lost within 80 ms.
+    w.run_for(0.08);
+    assert_eq!(
+        w.wheels_in_model().len(),
+        3,
+        "lost within 3 periods + a tick"
+    );
+    w.modules[i].talking = true;
+    w.run_for(0.04);
+    assert_eq!(w.wheels_in_model().len(), 4);
+}
+
+#[test]
+fn bad_commands_are_refused_and_change_nothing() {
+    let mut w = World::square();
+    w.command(Command::Drive(DriveCommand {
+        vx: 0.2,
+        vy: 0.0,
+        wz: 0.0,
+        duration: None,
+    }));
+    w.run_for(0.2);
+    let before_mode = w.body.solution().unwrap().mode;
+    let bad = [
+        (
+            Command::Drive(DriveCommand {
+                vx: f64::NAN,
+                vy: 0.0,
+                wz: 0.0,
+                duration: None,
+            }),
+            ErrorCode::OutOfRange,
+        ),
+        (
+            Command::Drive(DriveCommand {
+                vx: 50.0,
+                vy: 0.0,
+                wz: 0.0,
+                duration: None,
+            }),
+            ErrorCode::OutOfRange,
+        ),
+        (goto(f64::INFINITY, 0.0, 0.0), ErrorCode::OutOfRange),
+        (
+            Command::Fail(FailCommand {
+                wheel: wheel("nope"),
+                kind: FailureKind::Drive,
+            }),
+            ErrorCode::UnknownWheel,
+        ),
+        (
+            Command::Mode(ModeCommand {
+                mode: ModeRequest::Omni,
+                icr: Some(newheel_schemas::Vec2 {
+                    x: f64::NAN,
+                    y: 0.0,
+                }),
+            }),
+            ErrorCode::OutOfRange,
+        ),
+    ];
+    for (cmd, code) in bad {
+        let r = w.command(cmd.clone());
+        assert!(
+            matches!(&r, CommandReply::Error { code: c, .. } if *c == code),
+            "{cmd:?} -> {r:?}"
+        );
+    }
+    assert_eq!(w.body.solution().unwrap().mode, before_mode);
+    // Still driving the accepted twist.
+    w.run_for(0.2);
+    assert!(w.body.status(w.t).twist.vx > 0.15);
+}

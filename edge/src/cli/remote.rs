@@ -1,0 +1,613 @@
+//! What every remote command shares: the `--timeout` flag next to the Zenoh
+//! flags, the per-command Tokio runtime and session, and the two requests
+//! the CLI makes of a body agent, [`send_command`] and [`query_status`].
+//!
+//! # Reaching a robot that is not known yet
+//!
+//! A new peer learns the queryables of the network shortly after its
+//! session opens (Zenoh's `open` waits up to `scouting/delay`, 500 ms, for
+//! the initial declarations of the peers it connects to). A query that
+//! matches no queryable at all is finalised by Zenoh at once, without a
+//! reply: nobody received it. [`send_command`] and [`query_status`] then
+//! ask again every [`RETRY_PERIOD`] until their timeout lapses, so a
+//! command typed while the robot or the connection is still coming up
+//! still arrives. A query that did reach a queryable is never repeated: a
+//! command is delivered at most once.
+
+use std::error::Error as StdError;
+use std::future::Future;
+use std::process::ExitCode;
+use std::time::Duration;
+
+use anyhow::{Context, Result};
+use clap::Args;
+use tokio::time::Instant;
+use zenoh::Session;
+use zenoh::bytes::{Encoding, ZBytes};
+use zenoh::query::{Reply, ReplyError};
+
+use newheel_schemas::{Command, CommandReply, ErrorCode, RobotId, RobotStatus, WireFormat, keys};
+
+use super::parse::parse_seconds;
+use crate::net::codec::FORMAT_PARAMETER;
+use crate::net::{
+    NetError, ZenohArgs, decode_payload, decode_sample, encode_payload, open_session,
+};
+
+/// How long to wait before asking again when a query reached nobody.
+pub const RETRY_PERIOD: Duration = Duration::from_millis(100);
+
+/// Extra time given to Zenoh, beyond a query's own timeout, to deliver its
+/// timeout reply before the CLI stops waiting on its own.
+const REPLY_GRACE: Duration = Duration::from_millis(500);
+
+/// How long closing the session may take before the CLI exits anyway.
+const CLOSE_TIMEOUT: Duration = Duration::from_secs(2);
+
+/// The flags of every command that talks to a robot: `--timeout` and the
+/// shared Zenoh flags.
+#[derive(Debug, Clone, Args)]
+pub struct RemoteArgs {
+    /// How long to wait for a robot's answer, in seconds (fractions
+    /// allowed, e.g. 0.5) [default: 3].
+    ///
+    /// Bounds each reply the command waits for: the answer to a command,
+    /// a status query, the liveliness query of `robots`, and the first
+    /// status of `status --watch`.
+    #[arg(
+        long,
+        value_name = "SECONDS",
+        default_value = "3",
+        hide_default_value = true,
+        value_parser = parse_seconds
+    )]
+    pub timeout: Duration,
+
+    /// The Zenoh connection.
+    #[command(flatten)]
+    pub zenoh: ZenohArgs,
+}
+
+/// How a robot answered a command.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Outcome {
+    /// Accepted and applied; the robot's detail (may be empty).
+    Ack(String),
+    /// Refused, nothing changed: the machine-readable code and the
+    /// robot's reason.
+    Refused(ErrorCode, String),
+    /// Nothing answered within the timeout.
+    NoAnswer,
+}
+
+/// Why a request to a robot failed, other than by the robot's refusal or
+/// silence.
+#[derive(Debug, thiserror::Error)]
+pub enum RemoteError {
+    /// A local failure: the command could not be encoded, or Zenoh refused
+    /// to send the query.
+    #[error(transparent)]
+    Net(#[from] NetError),
+    /// Something answered, but not with a message this CLI can decode
+    /// (another protocol version, say).
+    #[error("the reply on {key} is not a valid {what}")]
+    BadReply {
+        /// The key queried.
+        key: String,
+        /// The type expected.
+        what: &'static str,
+        /// The decoding error.
+        #[source]
+        source: NetError,
+    },
+    /// Something answered with a Zenoh error reply.
+    #[error("{key} answered with an error: {message}")]
+    ReplyError {
+        /// The key queried.
+        key: String,
+        /// The error reply's payload, as text.
+        message: String,
+    },
+}
+
+impl RemoteError {
+    /// The robot side is at fault (exit status 1), rather than this
+    /// process (exit status 2).
+    pub fn is_remote(&self) -> bool {
+        !matches!(self, RemoteError::Net(_))
+    }
+}
+
+/// Sends `command` to `robot` as the payload of a query on
+/// `newheel/<robot>/cmd` (postcard, see [`encode_command`]) and decodes the [`CommandReply`] of the first
+/// reply. Waits at most `timeout` (see the [module documentation](self)
+/// for the retries while nothing is reachable).
+///
+/// # Errors
+///
+/// [`RemoteError::Net`] if the command cannot be encoded or the query
+/// cannot be sent; [`RemoteError::BadReply`] if the reply does not decode;
+/// [`RemoteError::ReplyError`] for a Zenoh error reply.
+pub async fn send_command(
+    session: &Session,
+    robot: &RobotId,
+    command: &Command,
+    timeout: Duration,
+) -> Result<Outcome, RemoteError> {
+    let key = keys::cmd(robot);
+    let payload = encode_command(command)?;
+    let Some(reply) = query_first(session, &key, Some(&payload), timeout).await? else {
+        return Ok(Outcome::NoAnswer);
+    };
+    match reply.result() {
+        Ok(sample) => match decode_sample::<CommandReply>(sample) {
+            Ok(CommandReply::Ack { detail }) => Ok(Outcome::Ack(detail)),
+            Ok(CommandReply::Error { code, reason }) => Ok(Outcome::Refused(code, reason)),
+            Err(source) => Err(RemoteError::BadReply {
+                key,
+                what: "CommandReply",
+                source,
+            }),
+        },
+        Err(err) => Err(RemoteError::ReplyError {
+            key,
+            message: reply_error_text(err),
+        }),
+    }
+}
+
+/// A command's query payload: postcard, unless postcard does not carry this
+/// command faithfully, then JSON (which every body agent also decodes).
+///
+/// postcard is not self-describing: a field that serde skips when it is
+/// `None` (`skip_serializing_if`) is missing on the wire and the decoder
+/// runs out of bytes. Each payload is therefore decoded back before it is
+/// sent, and a command that does not survive the round trip goes as JSON.
+///
+/// # Errors
+///
+/// [`NetError`] if neither encoding works.
+pub fn encode_command(command: &Command) -> Result<(ZBytes, Encoding), NetError> {
+    let (bytes, encoding) = encode_payload(command, WireFormat::Postcard)?;
+    if decode_payload::<Command>(&bytes, &encoding).is_ok_and(|back| back == *command) {
+        return Ok((bytes, encoding));
+    }
+    tracing::debug!("{command:?} does not round-trip through postcard; sending it as JSON");
+    encode_payload(command, WireFormat::Json)
+}
+
+/// Queries `newheel/<robot>/status?format=json` and decodes the
+/// [`RobotStatus`] of the first reply, in whatever format its encoding
+/// names. `Ok(None)` if nothing answered within `timeout`.
+///
+/// # Errors
+///
+/// As [`send_command`].
+pub async fn query_status(
+    session: &Session,
+    robot: &RobotId,
+    timeout: Duration,
+) -> Result<Option<RobotStatus>, RemoteError> {
+    let key = keys::status(robot);
+    let selector = format!("{key}?{FORMAT_PARAMETER}=json");
+    let Some(reply) = query_first(session, &selector, None, timeout).await? else {
+        return Ok(None);
+    };
+    match reply.result() {
+        Ok(sample) => decode_sample::<RobotStatus>(sample)
+            .map(Some)
+            .map_err(|source| RemoteError::BadReply {
+                key,
+                what: "RobotStatus",
+                source,
+            }),
+        Err(err) => Err(RemoteError::ReplyError {
+            key,
+            message: reply_error_text(err),
+        }),
+    }
+}
+
+/// The first reply to a `get` on `selector`, asking again while the query
+/// reaches nobody; `None` once `timeout` has passed without a reply.
+async fn query_first(
+    session: &Session,
+    selector: &str,
+    payload: Option<&(ZBytes, Encoding)>,
+    timeout: Duration,
+) -> Result<Option<Reply>, NetError> {
+    let deadline = Instant::now() + timeout;
+    loop {
+        let remaining = deadline.saturating_duration_since(Instant::now());
+        if remaining.is_zero() {
+            return Ok(None);
+        }
+        let mut get = session.get(selector).timeout(remaining);
+        if let Some((bytes, encoding)) = payload {
+            get = get.payload(bytes.clone()).encoding(encoding.clone());
+        }
+        let replies = get
+            .await
+            .map_err(|e| NetError::zenoh(format!("querying {selector}"), e))?;
+        match tokio::time::timeout(remaining + REPLY_GRACE, replies.recv_async()).await {
+            Ok(Ok(reply)) if is_timeout_reply(&reply) => return Ok(None),
+            Ok(Ok(reply)) => return Ok(Some(reply)),
+            Ok(Err(_)) => {
+                // Finalised without a reply: no queryable matched (yet).
+                tracing::debug!("{selector}: nobody reached yet; asking again");
+                let left = deadline.saturating_duration_since(Instant::now());
+                tokio::time::sleep(RETRY_PERIOD.min(left)).await;
+            }
+            Err(_) => return Ok(None),
+        }
+    }
+}
+
+/// Zenoh's own timeout reply: an error with the payload `Timeout`, made
+/// either by this session or by the routing of the queryable's side.
+fn is_timeout_reply(reply: &Reply) -> bool {
+    reply
+        .result()
+        .is_err_and(|err| reply_error_text(err) == "Timeout")
+}
+
+/// An error reply's payload as text (lossy for non-UTF-8 bytes).
+fn reply_error_text(err: &ReplyError) -> String {
+    let bytes = err.payload().to_bytes();
+    String::from_utf8_lossy(&bytes).trim().to_owned()
+}
+
+/// Builds a multi-thread Tokio runtime, opens a Zenoh session from `zenoh`,
+/// runs `body` with it, and closes the session whatever `body` returned.
+///
+/// # Errors
+///
+/// The runtime cannot start or the session cannot open (exit status 2);
+/// whatever `body` returns.
+pub(crate) fn with_session<F, Fut>(zenoh: &ZenohArgs, body: F) -> Result<ExitCode>
+where
+    F: FnOnce(Session) -> Fut,
+    Fut: Future<Output = Result<ExitCode>>,
+{
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .context("cannot start the async runtime")?;
+    runtime.block_on(async move {
+        let session = open_session(zenoh).await?;
+        let result = body(session.clone()).await;
+        close_session(session).await;
+        result
+    })
+}
+
+/// Closes `session`, bounded by [`CLOSE_TIMEOUT`]; failures are only logged.
+pub(crate) async fn close_session(session: Session) {
+    match tokio::time::timeout(CLOSE_TIMEOUT, session.close()).await {
+        Ok(Ok(())) => {}
+        Ok(Err(e)) => tracing::debug!("closing the Zenoh session: {e}"),
+        Err(_) => tracing::debug!("closing the Zenoh session timed out"),
+    }
+}
+
+/// `3 s`, `0.3 s`: a duration for messages.
+pub fn secs(d: Duration) -> String {
+    let s = (d.as_secs_f64() * 1000.0).round() / 1000.0;
+    format!("{s} s")
+}
+
+/// The snake_case wire name of an error code (`out_of_range`).
+pub fn error_code_name(code: ErrorCode) -> String {
+    match serde_json::to_value(code) {
+        Ok(serde_json::Value::String(s)) => s,
+        _ => format!("{code:?}"),
+    }
+}
+
+/// An error and its causes, `outer: inner: innermost` (a cause that its
+/// error already printed is not repeated).
+pub fn error_chain(err: &dyn StdError) -> String {
+    let mut text = err.to_string();
+    let mut source = err.source();
+    while let Some(cause) = source {
+        let cause_text = cause.to_string();
+        // Some errors already print their source (`postcard: {0}`).
+        if !text.ends_with(&cause_text) {
+            text.push_str(": ");
+            text.push_str(&cause_text);
+        }
+        source = cause.source();
+    }
+    text
+}
+
+/// The hint printed when a robot does not answer.
+pub(crate) fn unreachable_hint() -> &'static str {
+    "is its body agent running and reachable? (connect with -e tcp/HOST:PORT)"
+}
+
+/// Prints a [`RemoteError`] to stderr and maps it to an exit code: 1 when
+/// the robot side is at fault, an error (status 2) when this process is.
+pub(crate) fn remote_failure(robot: &RobotId, err: RemoteError) -> Result<ExitCode> {
+    if err.is_remote() {
+        eprintln!("robot {robot}: {}", error_chain(&err));
+        Ok(ExitCode::from(1))
+    } else {
+        Err(err.into())
+    }
+}
+
+/// Where this session tried to connect and what it reached, for the
+/// message of an empty network: `tcp/127.0.0.1:7447; 0 peers, 0 routers
+/// reachable`.
+pub(crate) async fn connection_summary(session: &Session, zenoh: &ZenohArgs) -> String {
+    let endpoints = zenoh
+        .to_config()
+        .ok()
+        .and_then(|config| {
+            let mode = zenoh.effective_mode();
+            let json = config.get_json("connect/endpoints").ok()?;
+            let value: serde_json::Value = serde_json::from_str(&json).ok()?;
+            Some(endpoints_text(&value, mode.as_str()))
+        })
+        .unwrap_or_else(|| "?".to_owned());
+    let peers = session.info().peers_zid().await.count();
+    let routers = session.info().routers_zid().await.count();
+    let plural = |n: usize, what: &str| format!("{n} {what}{}", if n == 1 { "" } else { "s" });
+    format!(
+        "{endpoints}; {}, {} reachable",
+        plural(peers, "peer"),
+        plural(routers, "router")
+    )
+}
+
+/// A `connect/endpoints` value (a list, or a per-mode object) as text.
+fn endpoints_text(value: &serde_json::Value, mode: &str) -> String {
+    let list = match value {
+        serde_json::Value::Object(per_mode) => {
+            per_mode.get(mode).unwrap_or(&serde_json::Value::Null)
+        }
+        other => other,
+    };
+    match list {
+        serde_json::Value::Array(items) if items.is_empty() => "no connect endpoint".to_owned(),
+        serde_json::Value::Array(items) => items
+            .iter()
+            .map(|i| i.as_str().map_or_else(|| i.to_string(), str::to_owned))
+            .collect::<Vec<_>>()
+            .join(", "),
+        serde_json::Value::Null => "no connect endpoint".to_owned(),
+        other => other.to_string(),
+    }
+}
+
+/// Writes `text` and a newline to stdout. `Ok(false)` if stdout is closed
+/// (`newheel ... | head`), so that a long-running command can stop.
+pub(crate) fn print_line(text: &str) -> Result<bool> {
+    write_stdout(format_args!("{text}\n"))
+}
+
+/// Rewrites the current terminal line with `text` (carriage return, text,
+/// clear to the end of the line), without a newline.
+pub(crate) fn print_inline(text: &str) -> Result<bool> {
+    write_stdout(format_args!("\r{text}\x1b[K"))
+}
+
+fn write_stdout(args: std::fmt::Arguments<'_>) -> Result<bool> {
+    use std::io::Write as _;
+    let mut out = std::io::stdout().lock();
+    match out.write_fmt(args).and_then(|()| out.flush()) {
+        Ok(()) => Ok(true),
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(false),
+        Err(e) => Err(anyhow::Error::new(e).context("writing to stdout")),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::cli::testkit::{STEP, fake_body, pair, robot, sample_status};
+    use crate::net::{format_of, reply_format};
+    use newheel_schemas::{ModeRequest, WheelId, command::WheelCommand};
+    use tokio::time::timeout;
+
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn send_command_gets_acks_and_refusals() {
+        let (a, b) = pair().await;
+        let serve = fake_body(&a, "t1").await;
+        let t1 = robot("t1");
+        let wait = Duration::from_secs(5);
+
+        let ack = timeout(STEP, send_command(&b, &t1, &Command::Stop, wait))
+            .await
+            .unwrap()
+            .unwrap();
+        assert_eq!(ack, Outcome::Ack("stopped".into()));
+
+        let mode = Command::Mode(newheel_schemas::command::ModeCommand {
+            mode: ModeRequest::Diff,
+            icr: None,
+        });
+        let ack = timeout(STEP, send_command(&b, &t1, &mode, wait))
+            .await
+            .unwrap()
+            .unwrap();
+        assert_eq!(ack, Outcome::Ack("mode diff".into()));
+
+        let eject = Command::Eject(WheelCommand {
+            wheel: WheelId::new("w9").unwrap(),
+        });
+        let refused = timeout(STEP, send_command(&b, &t1, &eject, wait))
+            .await
+            .unwrap()
+            .unwrap();
+        assert_eq!(
+            refused,
+            Outcome::Refused(ErrorCode::UnknownWheel, "no wheel w9 on this robot".into())
+        );
+        assert_eq!(error_code_name(ErrorCode::UnknownWheel), "unknown_wheel");
+
+        serve.abort();
+        timeout(STEP, b.close()).await.unwrap().unwrap();
+        timeout(STEP, a.close()).await.unwrap().unwrap();
+    }
+
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn nobody_or_a_silent_queryable_is_no_answer() {
+        let (a, b) = pair().await;
+        let short = Duration::from_millis(300);
+
+        // Nobody serves t2: every attempt is finalised at once; retried
+        // until the timeout.
+        let started = Instant::now();
+        let outcome = timeout(STEP, send_command(&b, &robot("t2"), &Command::Stop, short))
+            .await
+            .unwrap()
+            .unwrap();
+        assert_eq!(outcome, Outcome::NoAnswer);
+        assert!(started.elapsed() >= short, "{:?}", started.elapsed());
+        assert_eq!(
+            timeout(STEP, query_status(&b, &robot("t2"), short))
+                .await
+                .unwrap()
+                .unwrap(),
+            None
+        );
+
+        // A queryable that holds the query without answering: Zenoh's
+        // timeout reply.
+        let silent = timeout(STEP, a.declare_queryable(keys::cmd(&robot("t3"))))
+            .await
+            .unwrap()
+            .unwrap();
+        let hold = tokio::spawn(async move {
+            let mut held = Vec::new();
+            while let Ok(query) = silent.recv_async().await {
+                held.push(query);
+            }
+        });
+        let outcome = timeout(STEP, send_command(&b, &robot("t3"), &Command::Stop, short))
+            .await
+            .unwrap()
+            .unwrap();
+        assert_eq!(outcome, Outcome::NoAnswer);
+
+        hold.abort();
+        timeout(STEP, b.close()).await.unwrap().unwrap();
+        timeout(STEP, a.close()).await.unwrap().unwrap();
+    }
+
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn query_status_asks_for_json_and_error_replies_are_remote_errors() {
+        let (a, b) = pair().await;
+        let status = sample_status("t1");
+        let queryable = timeout(STEP, a.declare_queryable(keys::status(&robot("t1"))))
+            .await
+            .unwrap()
+            .unwrap();
+        let served = status.clone();
+        let serve = tokio::spawn(async move {
+            while let Ok(query) = queryable.recv_async().await {
+                // Only JSON is served: a postcard request gets an error.
+                if reply_format(&query) == WireFormat::Json {
+                    let (payload, encoding) = encode_payload(&served, WireFormat::Json).unwrap();
+                    timeout(
+                        STEP,
+                        query
+                            .reply(query.key_expr().clone(), payload)
+                            .encoding(encoding),
+                    )
+                    .await
+                    .unwrap()
+                    .unwrap();
+                } else {
+                    timeout(STEP, query.reply_err("JSON only"))
+                        .await
+                        .unwrap()
+                        .unwrap();
+                }
+            }
+        });
+        let got = timeout(STEP, query_status(&b, &robot("t1"), Duration::from_secs(5)))
+            .await
+            .unwrap()
+            .unwrap();
+        assert_eq!(got, Some(status));
+
+        // A Zenoh error reply to a command.
+        let cmd = timeout(STEP, a.declare_queryable(keys::cmd(&robot("t4"))))
+            .await
+            .unwrap()
+            .unwrap();
+        let refuse = tokio::spawn(async move {
+            while let Ok(query) = cmd.recv_async().await {
+                timeout(STEP, query.reply_err("body agent is shutting down"))
+                    .await
+                    .unwrap()
+                    .unwrap();
+            }
+        });
+        let err = timeout(
+            STEP,
+            send_command(&b, &robot("t4"), &Command::Stop, Duration::from_secs(5)),
+        )
+        .await
+        .unwrap()
+        .unwrap_err();
+        assert!(err.is_remote(), "{err:?}");
+        assert!(
+            matches!(&err, RemoteError::ReplyError { message, .. } if message == "body agent is shutting down"),
+            "{err:?}"
+        );
+
+        serve.abort();
+        refuse.abort();
+        timeout(STEP, b.close()).await.unwrap().unwrap();
+        timeout(STEP, a.close()).await.unwrap().unwrap();
+    }
+
+    #[test]
+    fn commands_go_as_postcard_when_postcard_carries_them() {
+        let stop = encode_command(&Command::Stop).unwrap();
+        assert_eq!(format_of(&stop.1), WireFormat::Postcard);
+        for icr in [None, Some(newheel_schemas::Vec2 { x: -0.3, y: 0.0 })] {
+            let mode = Command::Mode(newheel_schemas::command::ModeCommand {
+                mode: ModeRequest::Ackermann,
+                icr,
+            });
+            let (bytes, encoding) = encode_command(&mode).unwrap();
+            assert_eq!(decode_payload::<Command>(&bytes, &encoding).unwrap(), mode);
+        }
+        let with_icr = Command::Mode(newheel_schemas::command::ModeCommand {
+            mode: ModeRequest::Omni,
+            icr: Some(newheel_schemas::Vec2 { x: 1.0, y: 2.0 }),
+        });
+        assert_eq!(
+            format_of(&encode_command(&with_icr).unwrap().1),
+            WireFormat::Postcard
+        );
+    }
+
+    #[test]
+    fn small_helpers() {
+        let err =
+            decode_payload::<Command>(&ZBytes::from(b"{".to_vec()), &Encoding::APPLICATION_JSON)
+                .unwrap_err();
+        let text = error_chain(&err);
+        assert!(
+            text.starts_with("cannot encode or decode the payload: json: "),
+            "{text}"
+        );
+        assert_eq!(text.matches("json:").count(), 1, "{text}");
+        assert_eq!(secs(Duration::from_secs(3)), "3 s");
+        assert_eq!(secs(Duration::from_millis(300)), "0.3 s");
+        let list = serde_json::json!(["tcp/127.0.0.1:7447", "tcp/10.0.0.2:7447"]);
+        assert_eq!(
+            endpoints_text(&list, "peer"),
+            "tcp/127.0.0.1:7447, tcp/10.0.0.2:7447"
+        );
+        let per_mode = serde_json::json!({"peer": [], "router": ["tcp/a:1"]});
+        assert_eq!(endpoints_text(&per_mode, "peer"), "no connect endpoint");
+        assert_eq!(endpoints_text(&per_mode, "router"), "tcp/a:1");
+    }
+}

@@ -1,0 +1,62 @@
+//! The hardware interface of one wheel module, keyed by module id (not
+//! robot id) so a module can be moved between robots:
+//! `newheel/hw/<wheel>/{command,sensors,coupling}`. The simulator serves it
+//! for `--hardware sim`; real modules would serve it from their drivers.
+
+use serde::{Deserialize, Serialize};
+
+use crate::geometry::Mount;
+use crate::ids::RobotId;
+
+/// Which robot a module is plugged into, and where.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Coupling {
+    /// The robot; `None` when the module is not plugged into any body (for
+    /// example after an ejection).
+    pub robot: Option<RobotId>,
+    /// The mount on that robot's body.
+    pub mount: Mount,
+}
+
+/// Fault bits a module's hardware reports about itself.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct FaultBits {
+    /// The steering motor reports a fault.
+    pub steer: bool,
+    /// The drive motor reports a fault.
+    pub drive: bool,
+}
+
+/// What the local controller tells the motors (`newheel/hw/<wheel>/command`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct ActuatorCommand {
+    /// Sequence number.
+    pub seq: u64,
+    /// Controller time, s.
+    pub stamp: f64,
+    /// Steering-rate command, rad/s.
+    pub steer_rate: f64,
+    /// Drive rim-speed command, m/s.
+    pub drive_speed: f64,
+    /// Drive force feed-forward at the contact patch, N.
+    pub drive_force: f64,
+}
+
+/// What the module's sensors read (`newheel/hw/<wheel>/sensors`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct SensorReading {
+    /// Sequence number.
+    pub seq: u64,
+    /// Hardware time, s.
+    pub stamp: f64,
+    /// Steering angle relative to the mount yaw, rad.
+    pub steer_angle: f64,
+    /// Steering rate, rad/s.
+    pub steer_rate: f64,
+    /// Rim speed, m/s.
+    pub wheel_speed: f64,
+    /// Drive motor current, A (or torque proxy).
+    pub current: f64,
+    /// Announced faults.
+    pub faults: FaultBits,
+}

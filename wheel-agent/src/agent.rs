@@ -1,0 +1,297 @@
+//! The wheel agent's Zenoh shell: it only translates between the network
+//! and [`WheelCore`]. Control data is latest-wins (a setpoint slot with a
+//! wake-up, a watch channel for the coupling); nothing queues.
+
+use std::future::Future;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result};
+use newheel_edge::net::{decode_sample, encode_payload, reply_format};
+use newheel_schemas::{Coupling, RobotId, WheelInfo, WheelSetpoint, WireFormat, keys};
+use tokio::sync::{Notify, watch};
+use tokio::time::MissedTickBehavior;
+use zenoh::Session;
+use zenoh::Wait;
+use zenoh::liveliness::LivelinessToken;
+use zenoh::pubsub::{Publisher, Subscriber};
+use zenoh::qos::{CongestionControl, Priority};
+use zenoh::query::Queryable;
+
+use crate::core::{WheelAction, WheelCore, WheelCoreConfig, WheelEvent};
+use crate::hardware::{Hardware, IdealHardware, SimHardware};
+
+/// Which hardware the agent drives.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum HardwareKind {
+    /// The built-in ideal actuator model.
+    Ideal,
+    /// The simulator over Zenoh (`newheel/hw/<wheel>/...`).
+    Sim,
+}
+
+/// Everything a wheel agent runs with.
+#[derive(Debug, Clone)]
+pub struct WheelAgentConfig {
+    /// The core's configuration.
+    pub core: WheelCoreConfig,
+    /// The hardware.
+    pub hardware: HardwareKind,
+    /// The coupling to start with (hardware that cannot sense it, such as
+    /// the ideal model, is told by the command line). Later couplings arrive
+    /// on `newheel/hw/<wheel>/coupling`.
+    pub coupling: Option<Coupling>,
+}
+
+/// Seconds since the agent started: the core's clock.
+#[derive(Debug, Clone, Copy)]
+struct Clock(Instant);
+
+impl Clock {
+    fn now(&self) -> f64 {
+        self.0.elapsed().as_secs_f64()
+    }
+}
+
+/// The newest setpoint and a wake-up for the control loop.
+#[derive(Debug, Default)]
+struct SetpointSlot {
+    latest: Mutex<Option<WheelSetpoint>>,
+    wake: Notify,
+}
+
+/// What the agent declared on its robot.
+struct Joined {
+    robot: RobotId,
+    info: Arc<Mutex<WheelInfo>>,
+    token: LivelinessToken,
+    _queryable: Queryable<()>,
+    _setpoints: Subscriber<()>,
+    state: Publisher<'static>,
+}
+
+async fn join(
+    session: &Session,
+    robot: RobotId,
+    info: WheelInfo,
+    slot: &Arc<SetpointSlot>,
+) -> Result<Joined> {
+    let id = info.id.clone();
+    let instance = info.instance;
+    let info = Arc::new(Mutex::new(info));
+    // The info queryable is declared before the token, so a body that
+    // queries on the token's arrival always finds it (zenoh #588).
+    let served = info.clone();
+    let info_key = keys::wheel_info(&robot, &id);
+    let reply_key = info_key.clone();
+    let queryable = session
+        .declare_queryable(info_key)
+        .callback(move |query| {
+            let current = served.lock().ok().map(|g| g.clone());
+            let Some(current) = current else { return };
+            match encode_payload(&current, reply_format(&query)) {
+                Ok((payload, encoding)) => {
+                    if let Err(e) = query
+                        .reply(reply_key.as_str(), payload)
+                        .encoding(encoding)
+                        .wait()
+                    {
+                        tracing::warn!("info reply failed: {e}");
+                    }
+                }
+                Err(e) => tracing::warn!("info not encoded: {e:#}"),
+            }
+        })
+        .await
+        .map_err(anyhow::Error::from_boxed)
+        .context("declaring the info queryable")?;
+    let sink = slot.clone();
+    let setpoints = session
+        .declare_subscriber(keys::wheel_setpoint(&robot, &id))
+        .callback(
+            move |sample| match decode_sample::<WheelSetpoint>(&sample) {
+                Ok(sp) => {
+                    if let Ok(mut g) = sink.latest.lock() {
+                        *g = Some(sp);
+                    }
+                    sink.wake.notify_one();
+                }
+                Err(e) => tracing::debug!("bad setpoint on {}: {e:#}", sample.key_expr()),
+            },
+        )
+        .await
+        .map_err(anyhow::Error::from_boxed)
+        .context("declaring the setpoint subscriber")?;
+    let state = session
+        .declare_publisher(keys::wheel_state(&robot, &id))
+        .priority(Priority::RealTime)
+        .express(true)
+        .congestion_control(CongestionControl::Drop)
+        .await
+        .map_err(anyhow::Error::from_boxed)
+        .context("declaring the state publisher")?;
+    let token = session
+        .liveliness()
+        .declare_token(keys::wheel_alive(&robot, &id, instance))
+        .await
+        .map_err(anyhow::Error::from_boxed)
+        .context("declaring the liveliness token")?;
+    tracing::info!("{id}: announced on robot {robot}");
+    Ok(Joined {
+        robot,
+        info,
+        token,
+        _queryable: queryable,
+        _setpoints: setpoints,
+        state,
+    })
+}
+
+async fn leave(joined: Joined) {
+    let Joined {
+        robot,
+        token,
+        info,
+        _queryable,
+        _setpoints,
+        state,
+    } = joined;
+    // Token first: the body sees the wheel go before anything else does.
+    if let Err(e) = token.undeclare().await {
+        tracing::warn!("undeclaring the token on {robot}: {e}");
+    }
+    drop((info, _queryable, _setpoints, state));
+    tracing::info!("withdrew from robot {robot}");
+}
+
+/// Runs a wheel agent on `session` until `shutdown` resolves.
+pub async fn run(
+    config: WheelAgentConfig,
+    session: Session,
+    shutdown: impl Future<Output = ()>,
+) -> Result<()> {
+    let clock = Clock(Instant::now());
+    let id = config.core.id.clone();
+    let period = Duration::from_secs_f64(config.core.state_period.max(1e-3));
+    let mut core = WheelCore::new(config.core.clone());
+    let mut hw: Box<dyn Hardware> = match config.hardware {
+        HardwareKind::Ideal => Box::new(IdealHardware::new(config.core.limits)),
+        HardwareKind::Sim => Box::new(
+            SimHardware::declare(&session, &id)
+                .await
+                .context("connecting to the simulator's hardware interface")?,
+        ),
+    };
+    let (coupling_tx, mut coupling_rx) = watch::channel::<Option<Coupling>>(None);
+    let _coupling_sub = session
+        .declare_subscriber(keys::hw_coupling(&id))
+        .callback(move |sample| match decode_sample::<Coupling>(&sample) {
+            Ok(c) => {
+                coupling_tx.send_replace(Some(c));
+            }
+            Err(e) => tracing::warn!("bad coupling on {}: {e:#}", sample.key_expr()),
+        })
+        .await
+        .map_err(anyhow::Error::from_boxed)
+        .context("declaring the coupling subscriber")?;
+    let slot = Arc::new(SetpointSlot::default());
+    let mut joined: Option<Joined> = None;
+    let mut actions = Vec::new();
+    if let Some(c) = config.coupling.clone() {
+        core.handle(clock.now(), WheelEvent::Coupling(c), &mut actions);
+    }
+    let mut interval = tokio::time::interval(period);
+    interval.set_missed_tick_behavior(MissedTickBehavior::Skip);
+    tokio::pin!(shutdown);
+    loop {
+        perform(
+            &session,
+            &mut actions,
+            &mut joined,
+            hw.as_mut(),
+            &slot,
+            clock.now(),
+        )
+        .await?;
+        tokio::select! {
+            _ = &mut shutdown => break,
+            _ = interval.tick() => {
+                let now = clock.now();
+                let s = hw.read(now);
+                core.handle(now, WheelEvent::Sensors(s), &mut actions);
+            }
+            _ = slot.wake.notified() => {
+                let sp = slot.latest.lock().ok().and_then(|mut g| g.take());
+                if let Some(sp) = sp {
+                    let now = clock.now();
+                    core.handle(now, WheelEvent::Setpoint(sp), &mut actions);
+                }
+            }
+            changed = coupling_rx.changed() => {
+                if changed.is_err() {
+                    continue;
+                }
+                let c = coupling_rx.borrow_and_update().clone();
+                if let Some(c) = c {
+                    core.handle(clock.now(), WheelEvent::Coupling(c), &mut actions);
+                }
+            }
+        }
+    }
+    if let Some(j) = joined.take() {
+        leave(j).await;
+    }
+    Ok(())
+}
+
+async fn perform(
+    session: &Session,
+    actions: &mut Vec<WheelAction>,
+    joined: &mut Option<Joined>,
+    hw: &mut dyn Hardware,
+    slot: &Arc<SetpointSlot>,
+    now: f64,
+) -> Result<()> {
+    for action in actions.drain(..) {
+        match action {
+            WheelAction::Actuate(cmd) => hw.write(&cmd, now),
+            WheelAction::PublishState { robot, state } => {
+                if let Some(j) = joined.as_ref().filter(|j| j.robot == robot) {
+                    match encode_payload(&state, WireFormat::Postcard) {
+                        Ok((payload, encoding)) => {
+                            if let Err(e) = j.state.put(payload).encoding(encoding).await {
+                                tracing::warn!("state not published: {e}");
+                            }
+                        }
+                        Err(e) => tracing::warn!("state not encoded: {e:#}"),
+                    }
+                }
+            }
+            WheelAction::UpdateInfo(info) => {
+                if let Some(j) = joined.as_ref()
+                    && let Ok(mut g) = j.info.lock()
+                {
+                    *g = info;
+                }
+            }
+            WheelAction::Leave { robot } => {
+                if let Some(j) = joined.take() {
+                    if j.robot != robot {
+                        tracing::warn!("asked to leave {robot} but announced on {}", j.robot);
+                    }
+                    leave(j).await;
+                }
+            }
+            WheelAction::Join { robot, info } => {
+                if let Some(j) = joined.take() {
+                    leave(j).await;
+                }
+                if let Ok(mut g) = slot.latest.lock() {
+                    *g = None;
+                }
+                *joined = Some(join(session, robot, info, slot).await?);
+            }
+        }
+    }
+    Ok(())
+}

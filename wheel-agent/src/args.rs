@@ -1,0 +1,135 @@
+//! Command-line arguments of `wheel-agent`.
+
+use clap::{Parser, ValueEnum};
+use newheel_edge::cli::{parse_pair, parse_triple};
+use newheel_edge::net::ZenohArgs;
+use newheel_schemas::{Coupling, Mount, RobotId, WheelId, WheelLimits};
+
+use crate::agent::{HardwareKind, WheelAgentConfig};
+use crate::core::WheelCoreConfig;
+
+/// Which hardware to drive.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum HardwareArg {
+    /// Built-in kinematic actuator model: steering and drive follow their
+    /// commands through first-order responses within the limits. Coupling
+    /// from --robot and --mount.
+    Ideal,
+    /// The simulator's hardware interface over Zenoh (newheel/hw/<id>/...);
+    /// the simulator provides the coupling.
+    Sim,
+}
+
+/// One NeWheel module's agent: announces the module on the Zenoh network
+/// (mount, radius, limits, failure flags) and runs its local steering and
+/// drive controller.
+///
+/// Units are SI (m, m/s, rad, rad/s, N, kg); frames follow REP-103.
+#[derive(Debug, Parser)]
+#[command(name = "wheel-agent", version, about, long_about = None)]
+pub struct Args {
+    /// Module id (letters, digits, '_', '-', '.'); unique on the network.
+    #[arg(long)]
+    pub id: WheelId,
+    /// Robot the module is plugged into (with --hardware ideal; the
+    /// simulator tells it otherwise).
+    #[arg(long, requires = "mount")]
+    pub robot: Option<RobotId>,
+    /// Mount X,Y,YAW on the robot's body: m, m, rad.
+    #[arg(long, value_name = "X,Y,YAW", allow_hyphen_values = true, value_parser = parse_triple, requires = "robot")]
+    pub mount: Option<[f64; 3]>,
+    /// Hardware behind the agent.
+    #[arg(long, value_enum, default_value = "ideal")]
+    pub hardware: HardwareArg,
+    /// Wheel radius, m.
+    #[arg(long, default_value_t = WheelLimits::default().radius)]
+    pub radius: f64,
+    /// Largest rim speed, m/s.
+    #[arg(long, default_value_t = WheelLimits::default().max_speed)]
+    pub max_speed: f64,
+    /// Largest rim acceleration, m/s².
+    #[arg(long, default_value_t = WheelLimits::default().max_accel)]
+    pub max_accel: f64,
+    /// Largest steering rate, rad/s.
+    #[arg(long, default_value_t = WheelLimits::default().max_steer_rate)]
+    pub max_steer_rate: f64,
+    /// Steering limits MIN,MAX relative to the mount yaw, rad (default:
+    /// continuous rotation).
+    #[arg(long, value_name = "MIN,MAX", allow_hyphen_values = true, value_parser = parse_pair)]
+    pub steer_limits: Option<[f64; 2]>,
+    /// Largest drive force at the contact patch, N.
+    #[arg(long, default_value_t = WheelLimits::default().max_drive_force)]
+    pub max_drive_force: f64,
+    /// Module mass, kg.
+    #[arg(long, default_value_t = WheelLimits::default().mass)]
+    pub mass: f64,
+    /// An unpowered caster (no drive, no steering motor).
+    #[arg(long)]
+    pub passive: bool,
+    /// State publication rate, Hz (the body's watchdog counts in periods).
+    #[arg(long, default_value_t = 50.0)]
+    pub state_rate: f64,
+    /// Zenoh connection.
+    #[command(flatten)]
+    pub zenoh: ZenohArgs,
+}
+
+impl Args {
+    /// The agent configuration, checked.
+    pub fn to_config(&self) -> anyhow::Result<WheelAgentConfig> {
+        let limits = WheelLimits {
+            radius: self.radius,
+            max_speed: self.max_speed,
+            max_accel: self.max_accel,
+            max_steer_rate: self.max_steer_rate,
+            steer_limits: self.steer_limits,
+            max_drive_force: self.max_drive_force,
+            mass: self.mass,
+            passive: self.passive,
+        };
+        for (name, v) in [
+            ("--radius", limits.radius),
+            ("--max-speed", limits.max_speed),
+            ("--max-accel", limits.max_accel),
+            ("--max-steer-rate", limits.max_steer_rate),
+            ("--max-drive-force", limits.max_drive_force),
+            ("--mass", limits.mass),
+            ("--state-rate", self.state_rate),
+        ] {
+            anyhow::ensure!(
+                v.is_finite() && v > 0.0,
+                "{name} must be a positive number, got {v}"
+            );
+        }
+        if let Some([lo, hi]) = limits.steer_limits {
+            anyhow::ensure!(lo < hi, "--steer-limits: MIN {lo} must be below MAX {hi}");
+        }
+        if let Some(r) = &self.robot {
+            anyhow::ensure!(
+                newheel_schemas::keys::robot_id_allowed(r),
+                "--robot: {r:?} is reserved"
+            );
+        }
+        let coupling = match (self.robot.clone(), self.mount) {
+            (Some(robot), Some([x, y, yaw])) => Some(Coupling {
+                robot: Some(robot),
+                mount: Mount { x, y, yaw },
+            }),
+            _ => None,
+        };
+        let mut core = WheelCoreConfig::new(
+            self.id.clone(),
+            newheel_edge::net::random_instance(),
+            limits,
+        );
+        core.state_period = 1.0 / self.state_rate;
+        Ok(WheelAgentConfig {
+            core,
+            hardware: match self.hardware {
+                HardwareArg::Ideal => HardwareKind::Ideal,
+                HardwareArg::Sim => HardwareKind::Sim,
+            },
+            coupling,
+        })
+    }
+}

@@ -1,0 +1,366 @@
+//! The wheel agent's logic as a synchronous state machine: events in,
+//! actions out, time passed in. The Zenoh shell ([`crate::agent`]) and the
+//! simulator's fast mode both drive it.
+
+use newheel_schemas::{
+    ActuatorCommand, Coupling, FailureFlags, InstanceId, PROTOCOL_VERSION, RobotId, SensorReading,
+    WheelId, WheelInfo, WheelLimits, WheelSetpoint, WheelState,
+};
+
+use crate::controller::{ControlOutput, ControllerConfig, LocalController};
+
+/// Default state period: 50 Hz.
+pub const DEFAULT_STATE_PERIOD: f64 = 0.02;
+
+/// What a wheel core is configured with.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WheelCoreConfig {
+    /// The module id.
+    pub id: WheelId,
+    /// This process's instance id.
+    pub instance: InstanceId,
+    /// The hardware's capabilities.
+    pub limits: WheelLimits,
+    /// State publication period, s.
+    pub state_period: f64,
+    /// Controller gains.
+    pub controller: ControllerConfig,
+}
+
+impl WheelCoreConfig {
+    /// Defaults for module `id`.
+    pub fn new(id: WheelId, instance: InstanceId, limits: WheelLimits) -> Self {
+        WheelCoreConfig {
+            id,
+            instance,
+            limits,
+            state_period: DEFAULT_STATE_PERIOD,
+            controller: ControllerConfig::default(),
+        }
+    }
+}
+
+/// An input to the wheel core.
+#[derive(Debug, Clone, PartialEq)]
+pub enum WheelEvent {
+    /// A setpoint from the body, received at the event's time.
+    Setpoint(WheelSetpoint),
+    /// The hardware reports a (new) coupling.
+    Coupling(Coupling),
+    /// A sensor reading: run a control step. Also the periodic tick.
+    Sensors(SensorReading),
+}
+
+/// What the shell must do.
+#[derive(Debug, Clone, PartialEq)]
+pub enum WheelAction {
+    /// Announce on `robot`: declare the info queryable serving `info`, then
+    /// the liveliness token, then subscribe to setpoints.
+    Join {
+        /// The robot.
+        robot: RobotId,
+        /// What to serve.
+        info: WheelInfo,
+    },
+    /// Withdraw from `robot`: undeclare token, queryable and subscriber.
+    Leave {
+        /// The robot.
+        robot: RobotId,
+    },
+    /// Serve new info from now on (the state's `info_rev` says it changed).
+    UpdateInfo(WheelInfo),
+    /// Command the motors.
+    Actuate(ActuatorCommand),
+    /// Publish the state on `robot`.
+    PublishState {
+        /// The robot.
+        robot: RobotId,
+        /// The state.
+        state: WheelState,
+    },
+}
+
+/// The wheel agent's state machine.
+#[derive(Debug, Clone)]
+pub struct WheelCore {
+    cfg: WheelCoreConfig,
+    controller: LocalController,
+    coupling: Option<Coupling>,
+    failures: FailureFlags,
+    info_rev: u32,
+    cmd_seq: u64,
+    state_seq: u64,
+    last_sensors: Option<SensorReading>,
+    last_output: ControlOutput,
+}
+
+impl WheelCore {
+    /// A core not yet coupled to any robot.
+    pub fn new(cfg: WheelCoreConfig) -> Self {
+        let controller = LocalController::new(cfg.controller, cfg.limits, 0.0);
+        WheelCore {
+            cfg,
+            controller,
+            coupling: None,
+            failures: FailureFlags::HEALTHY,
+            info_rev: 1,
+            cmd_seq: 0,
+            state_seq: 0,
+            last_sensors: None,
+            last_output: ControlOutput::default(),
+        }
+    }
+
+    /// The module id.
+    pub fn id(&self) -> &WheelId {
+        &self.cfg.id
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &WheelCoreConfig {
+        &self.cfg
+    }
+
+    /// The robot it is announced on.
+    pub fn robot(&self) -> Option<&RobotId> {
+        self.coupling.as_ref().and_then(|c| c.robot.as_ref())
+    }
+
+    /// The current failure flags.
+    pub fn failures(&self) -> FailureFlags {
+        self.failures
+    }
+
+    /// The info it serves, if coupled.
+    pub fn info(&self) -> Option<WheelInfo> {
+        let c = self.coupling.as_ref()?;
+        Some(WheelInfo {
+            protocol: PROTOCOL_VERSION,
+            id: self.cfg.id.clone(),
+            instance: self.cfg.instance,
+            robot: c.robot.clone()?,
+            mount: c.mount,
+            limits: self.cfg.limits,
+            failures: self.failures,
+            state_period: self.cfg.state_period,
+            rev: self.info_rev,
+        })
+    }
+
+    /// Handles one event at time `now` s, appending actions to `out`.
+    pub fn handle(&mut self, now: f64, event: WheelEvent, out: &mut Vec<WheelAction>) {
+        match event {
+            WheelEvent::Setpoint(sp) => {
+                if sp.instance == self.cfg.instance
+                    && self.robot().is_some()
+                    && self.controller.set_setpoint(sp, now)
+                {
+                    // Apply at once rather than at the next tick.
+                    if let Some(s) = self.last_sensors {
+                        self.control(now, &s, out);
+                    }
+                }
+            }
+            WheelEvent::Coupling(c) => self.couple(c, out),
+            WheelEvent::Sensors(s) => {
+                self.update_failures(&s, out);
+                self.last_sensors = Some(s);
+                self.control(now, &s, out);
+            }
+        }
+    }
+
+    fn couple(&mut self, c: Coupling, out: &mut Vec<WheelAction>) {
+        if self.coupling.as_ref() == Some(&c) {
+            return;
+        }
+        let old_robot = self.robot().cloned();
+        let same_robot = old_robot.is_some() && old_robot == c.robot;
+        self.controller.set_mount_yaw(c.mount.yaw);
+        self.coupling = Some(c);
+        self.info_rev = self.info_rev.wrapping_add(1);
+        if same_robot {
+            // Moved on the same body: same token, new info.
+            if let Some(info) = self.info() {
+                out.push(WheelAction::UpdateInfo(info));
+            }
+            return;
+        }
+        if let Some(robot) = old_robot {
+            out.push(WheelAction::Leave { robot });
+        }
+        if let (Some(robot), Some(info)) = (self.robot().cloned(), self.info()) {
+            out.push(WheelAction::Join { robot, info });
+        }
+    }
+
+    fn update_failures(&mut self, s: &SensorReading, out: &mut Vec<WheelAction>) {
+        let mut f = self.failures;
+        if s.faults.steer && !f.steer_failed {
+            f.steer_failed = true;
+            f.steer_angle = s.steer_angle;
+        }
+        if !s.faults.steer {
+            f.steer_failed = false;
+            f.steer_angle = 0.0;
+        }
+        f.drive_failed = s.faults.drive;
+        if f != self.failures {
+            self.failures = f;
+            self.info_rev = self.info_rev.wrapping_add(1);
+            if let Some(info) = self.info() {
+                out.push(WheelAction::UpdateInfo(info));
+            }
+        }
+    }
+
+    fn control(&mut self, now: f64, s: &SensorReading, out: &mut Vec<WheelAction>) {
+        let o = self.controller.step(now, s, &self.failures);
+        self.cmd_seq += 1;
+        self.last_output = o;
+        out.push(WheelAction::Actuate(LocalController::command(
+            &o,
+            self.cmd_seq,
+            now,
+        )));
+        // Every step publishes the state: the periodic one at the state
+        // rate, and the one right after a new setpoint so the body (and a
+        // latency probe) sees it applied at once.
+        if let Some(c) = &self.coupling
+            && let Some(robot) = c.robot.clone()
+        {
+            self.state_seq += 1;
+            out.push(WheelAction::PublishState {
+                robot,
+                state: WheelState {
+                    instance: self.cfg.instance,
+                    seq: self.state_seq,
+                    stamp: now,
+                    heading: newheel_edge::geom::wrap_angle(c.mount.yaw + s.steer_angle),
+                    speed: s.wheel_speed,
+                    heading_rate: s.steer_rate,
+                    current: s.current,
+                    setpoint_seq: self.controller.setpoint_seq(),
+                    holding: o.holding,
+                    failures: self.failures,
+                    info_rev: self.info_rev,
+                },
+            });
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use newheel_schemas::{FaultBits, Mount};
+
+    fn core() -> WheelCore {
+        WheelCore::new(WheelCoreConfig::new(
+            WheelId::new("w1").unwrap(),
+            InstanceId(7),
+            WheelLimits::default(),
+        ))
+    }
+
+    fn coupling(robot: &str, x: f64) -> Coupling {
+        Coupling {
+            robot: Some(RobotId::new(robot).unwrap()),
+            mount: Mount {
+                x,
+                y: 0.0,
+                yaw: 0.0,
+            },
+        }
+    }
+
+    #[test]
+    fn moving_between_robots_leaves_then_joins() {
+        let mut c = core();
+        let mut out = Vec::new();
+        c.handle(0.0, WheelEvent::Coupling(coupling("a", 0.3)), &mut out);
+        assert!(matches!(&out[..], [WheelAction::Join { robot, .. }] if robot.as_str() == "a"));
+        out.clear();
+        c.handle(1.0, WheelEvent::Coupling(coupling("b", 0.3)), &mut out);
+        assert!(matches!(&out[0], WheelAction::Leave { robot } if robot.as_str() == "a"));
+        assert!(matches!(&out[1], WheelAction::Join { robot, .. } if robot.as_str() == "b"));
+        out.clear();
+        // Same robot, new mount: info update only.
+        c.handle(2.0, WheelEvent::Coupling(coupling("b", 0.5)), &mut out);
+        assert!(matches!(&out[..], [WheelAction::UpdateInfo(i)] if i.mount.x == 0.5));
+        out.clear();
+        // Unplugged.
+        c.handle(
+            3.0,
+            WheelEvent::Coupling(Coupling {
+                robot: None,
+                mount: Mount::default(),
+            }),
+            &mut out,
+        );
+        assert!(matches!(&out[..], [WheelAction::Leave { .. }]));
+        assert!(c.info().is_none());
+    }
+
+    #[test]
+    fn a_setpoint_is_applied_at_once() {
+        let mut c = core();
+        let mut out = Vec::new();
+        c.handle(0.0, WheelEvent::Coupling(coupling("a", 0.3)), &mut out);
+        c.handle(0.0, WheelEvent::Sensors(SensorReading::default()), &mut out);
+        out.clear();
+        let sp = WheelSetpoint {
+            instance: InstanceId(7),
+            seq: 1,
+            stamp: 0.0,
+            heading: 0.0,
+            speed: 0.5,
+            heading_rate: 0.0,
+            accel: 0.0,
+            force: 0.0,
+            lifetime: 0.25,
+        };
+        c.handle(0.005, WheelEvent::Setpoint(sp), &mut out);
+        assert!(
+            out.iter()
+                .any(|a| matches!(a, WheelAction::Actuate(cmd) if cmd.drive_speed > 0.0))
+        );
+        let state = out.iter().find_map(|a| match a {
+            WheelAction::PublishState { state, .. } => Some(state),
+            _ => None,
+        });
+        assert_eq!(state.map(|s| s.setpoint_seq), Some(1));
+    }
+
+    #[test]
+    fn hardware_faults_raise_failure_flags_and_new_info() {
+        let mut c = core();
+        let mut out = Vec::new();
+        c.handle(0.0, WheelEvent::Coupling(coupling("a", 0.3)), &mut out);
+        out.clear();
+        let s = SensorReading {
+            steer_angle: 0.4,
+            faults: FaultBits {
+                steer: true,
+                drive: false,
+            },
+            ..SensorReading::default()
+        };
+        c.handle(0.02, WheelEvent::Sensors(s), &mut out);
+        let info = out.iter().find_map(|a| match a {
+            WheelAction::UpdateInfo(i) => Some(i.clone()),
+            _ => None,
+        });
+        let info = info.unwrap();
+        assert!(info.failures.steer_failed);
+        assert_eq!(info.failures.steer_angle, 0.4);
+    }
+
+    #[test]
+    fn uncoupled_wheel_publishes_nothing() {
+        let mut c = core();
+        let mut out = Vec::new();
+        c.handle(0.0, WheelEvent::Sensors(SensorReading::default()), &mut out);
+        assert!(out.iter().all(|a| matches!(a, WheelAction::Actuate(_))));
+    }
+}
