@@ -479,6 +479,20 @@ async fn perform(
                     tracing::warn!("{wheel}: setpoint not sent: {e}");
                 }
             }
+            BodyAction::Release { wheel } => {
+                match encode_payload(&cfg.core.robot, WireFormat::Postcard) {
+                    Ok((payload, encoding)) => {
+                        if let Err(e) = session
+                            .put(keys::hw_release(&wheel), payload)
+                            .encoding(encoding)
+                            .await
+                        {
+                            tracing::warn!("{wheel}: release request not sent: {e}");
+                        }
+                    }
+                    Err(e) => tracing::warn!("{wheel}: release request not encoded: {e:#}"),
+                }
+            }
             BodyAction::Log(m) => tracing::info!("{}: {m}", cfg.core.robot),
             BodyAction::Warn(m) => tracing::warn!("{}: {m}", cfg.core.robot),
         }

@@ -278,6 +278,9 @@ impl BodyCore {
                     e.ejected = true;
                 }
                 self.log_fault(Some(w.wheel.clone()), None, format!("{} ejected", w.wheel));
+                out.push(BodyAction::Release {
+                    wheel: w.wheel.clone(),
+                });
                 self.reconfigure(out, &format!("{} ejected", w.wheel));
                 Ok(CommandReply::ack(format!(
                     "{} ejected; {}",

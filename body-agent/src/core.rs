@@ -123,6 +123,11 @@ pub enum BodyAction {
         /// The setpoint.
         setpoint: WheelSetpoint,
     },
+    /// Ask the module's coupling to release it (an ejection).
+    Release {
+        /// The wheel.
+        wheel: WheelId,
+    },
     /// Something worth an info log line happened.
     Log(String),
     /// Something worth a warning happened (a refusal, a loss).

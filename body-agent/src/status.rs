@@ -6,6 +6,16 @@ use newheel_schemas::{PROTOCOL_VERSION, RobotStatus, Vec2, WheelStatus};
 use crate::core::BodyCore;
 
 impl BodyCore {
+    /// The motion mode in effect.
+    pub fn status_mode(&self) -> newheel_schemas::MotionMode {
+        self.mode
+    }
+
+    /// The last go-to goal was reached.
+    pub fn goal_reached(&self) -> bool {
+        self.goal_reached
+    }
+
     /// The status at body time `now` s.
     pub fn status(&self, now: f64) -> RobotStatus {
         let control = self.control.as_ref();

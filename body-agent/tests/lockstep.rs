@@ -170,7 +170,7 @@ impl World {
                             }
                         }
                     }
-                    BodyAction::Log(_) | BodyAction::Warn(_) => {}
+                    BodyAction::Log(_) | BodyAction::Warn(_) | BodyAction::Release { .. } => {}
                 }
             }
         }

@@ -21,6 +21,7 @@
 //! - [`planner`] — the reactive go-to-pose planner (IV-C).
 //! - [`tick`] — one control tick (mode projection → IK → FK) as the agents
 //!   run it.
+//! - [`urdf`] — URDF export and import of a robot model (urdf-rs).
 //!
 //! **The shell**: [`net`] holds the Zenoh plumbing shared by every binary
 //! (common flags, session opening, codecs, logging); [`cli`] is the
@@ -36,3 +37,4 @@ pub mod net;
 pub mod planner;
 pub mod strategy;
 pub mod tick;
+pub mod urdf;

@@ -179,12 +179,17 @@ impl Planner {
             (MotionMode::Immobile, _) => (Twist2::ZERO, Phase::Unreachable),
             (_, Feasible::Line { point, heading }) => {
                 let pivot = closest_on_axle(point, heading, sol.centre);
-                self.about_point(pose, goal, pivot, heading, false)
+                self.about_point(pose, goal, pivot, heading, false, sol.centre_reach)
             }
             (_, Feasible::Omni) => match &sol.drag {
-                Some(plan) => {
-                    self.about_point(pose, goal, plan.rotation_centre, plan.travel_heading, true)
-                }
+                Some(plan) => self.about_point(
+                    pose,
+                    goal,
+                    plan.rotation_centre,
+                    plan.travel_heading,
+                    true,
+                    plan.rotation_reach,
+                ),
                 None => (self.omni(pose, goal), Phase::Drive),
             },
             _ => {
@@ -220,10 +225,26 @@ impl Planner {
             Vector2::zeros()
         };
         let v = rotate(v_world, -pose.theta);
+        // Turn while driving, spread over the rest of the drive (paper Fig.
+        // 7) rather than at full rate at the start: the wheels then steer
+        // slowly and stay aligned, which keeps them from fighting.
+        let eth = wrap_angle(goal.theta - pose.theta);
+        let remaining = d / cfg.max_speed;
+        let fast = yaw_profile(cfg, eth);
+        let wz = if remaining > 1.0 {
+            let spread = eth / remaining;
+            if spread.abs() < fast.abs() {
+                spread
+            } else {
+                fast
+            }
+        } else {
+            fast
+        };
         Twist2 {
             vx: v.x,
             vy: v.y,
-            wz: yaw_profile(cfg, wrap_angle(goal.theta - pose.theta)),
+            wz,
         }
     }
 
@@ -238,8 +259,15 @@ impl Planner {
         p: Vector2<f64>,
         front: f64,
         omni: bool,
+        reach: f64,
     ) -> (Twist2, Phase) {
-        let cfg = &self.cfg;
+        // Turning about a point far from some wheels: cap the yaw rate so the
+        // farthest wheel goes no faster than the planner's speed limit.
+        let mut capped = self.cfg;
+        if reach > 1e-6 {
+            capped.max_yaw_rate = capped.max_yaw_rate.min(capped.max_speed / reach);
+        }
+        let cfg = &capped;
         let pw = body_to_world(pose, p);
         let pg = body_to_world(goal, p);
         let e = pg - pw;

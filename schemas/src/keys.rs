@@ -14,6 +14,7 @@
 //! newheel/hw/<wheel>/command                   put         ActuatorCommand
 //! newheel/hw/<wheel>/sensors                   put         SensorReading
 //! newheel/hw/<wheel>/coupling                  put         Coupling
+//! newheel/hw/<wheel>/release                   put         RobotId (eject request)
 //! ```
 //!
 //! `hw` is reserved: no robot may be called `hw`.
@@ -110,6 +111,32 @@ pub fn hw_sensors(wheel: &WheelId) -> String {
 /// `newheel/hw/<wheel>/coupling`: which robot a module is plugged into.
 pub fn hw_coupling(wheel: &WheelId) -> String {
     format!("{ROOT}/{HW}/{wheel}/coupling")
+}
+
+/// `newheel/hw/<wheel>/release`: the body asks the module's coupling to
+/// release it (an ejection). The payload is the `RobotId` asking.
+pub fn hw_release(wheel: &WheelId) -> String {
+    format!("{ROOT}/{HW}/{wheel}/release")
+}
+
+/// `newheel/hw/*/release`: every release request.
+pub fn hw_release_all() -> String {
+    format!("{ROOT}/{HW}/*/release")
+}
+
+/// Parses `newheel/hw/<wheel>/<leaf>`.
+pub fn parse_hw_leaf(key: &str, leaf: &str) -> Option<WheelId> {
+    let mut it = key.split('/');
+    let (root, hw, wheel, l) = (it.next()?, it.next()?, it.next()?, it.next()?);
+    if it.next().is_some() || root != ROOT || hw != HW || l != leaf {
+        return None;
+    }
+    WheelId::new(wheel).ok()
+}
+
+/// `newheel/hw/*/command`: every module's actuator commands.
+pub fn hw_command_all() -> String {
+    format!("{ROOT}/{HW}/*/command")
 }
 
 /// A wheel liveliness key, parsed.

@@ -1,4 +1,25 @@
-//! # newheel-sim-agent
+//! # newheel-sim-agent: the simulated world
 //!
-//! The sim agent of newheel. This crate is a workspace member that builds;
-//! its state machine and Zenoh shell arrive with the agents issue.
+//! It stands in for hardware: a planar physics world of robots on NeWheel
+//! modules, failures, terrain, and the paper's experiments.
+//!
+//! Layout:
+//! - [`terrain`] — ground presets (friction, rolling resistance, locked-wheel
+//!   drag, with sources), slope and patches.
+//! - [`physics`] — the rigid-body world: actuators, static loads, rolling
+//!   and locked wheels as clamped velocity constraints, ejection. Pure.
+//! - [`fast`] — fast lockstep mode: the body and wheel agents' state
+//!   machines stepped with the physics in one process.
+//! - [`scenario`] — scenario files (`config/scenarios/*.toml`).
+//! - [`run`] — running a scenario and measuring it.
+//! - [`trace`] / [`plot`] — what a run records, and its SVG plot.
+//! - [`cli`] — the `sim-agent` command line.
+
+pub mod cli;
+pub mod fast;
+pub mod physics;
+pub mod plot;
+pub mod run;
+pub mod scenario;
+pub mod terrain;
+pub mod trace;

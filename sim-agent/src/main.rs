@@ -1,8 +1,9 @@
-//! The `sim-agent` binary (not yet implemented: it exits with an error).
+//! `sim-agent`: parses the command line and calls into the library.
 
 use std::process::ExitCode;
 
+use clap::Parser;
+
 fn main() -> ExitCode {
-    eprintln!("sim-agent: not implemented yet");
-    ExitCode::from(2)
+    newheel_sim_agent::cli::main_with(newheel_sim_agent::cli::Cli::parse())
 }

@@ -8,6 +8,8 @@
 //! - `drive`, `goto [--wait]`, `stop`, `mode`, `fail`, `repair`, `eject`:
 //!   commands to one robot ([`send_command`]); `wait`: following a goal
 //!   ([`wait_for_goal`]);
+//! - `urdf`: a description file or a robot's live configuration as URDF
+//!   ([`UrdfArgs`], the convention in [`crate::urdf`]);
 //! - `remote`: what the remote commands share (the `--timeout` flag, the
 //!   per-command runtime and Zenoh session).
 //!
@@ -23,6 +25,7 @@ mod solve;
 mod status;
 #[cfg(test)]
 mod testkit;
+mod urdf;
 mod wait;
 
 use std::process::ExitCode;
@@ -43,6 +46,7 @@ pub use solve::{SolveArgs, SolveReport, solve_report};
 pub use status::{
     FaultTracker, StatusArgs, StatusDecoder, format_fault, format_status, format_update, pose_error,
 };
+pub use urdf::{UrdfArgs, live_comment, live_model};
 pub use wait::{GoalJudge, Progress, Verdict, WaitLimits, WaitOutcome, same_goal, wait_for_goal};
 
 /// newheel: control modular robots built from steerable powered wheels.
@@ -131,6 +135,19 @@ pub enum Command {
     ///
     /// Example: newheel eject r1 w3
     Eject(WheelArgs),
+
+    /// Print a robot as URDF (for ROS tools: RViz, robot_state_publisher,
+    /// Gazebo; it passes urdfdom's check_urdf): from a description file
+    /// (--robot FILE.toml), or the live configuration of a running robot
+    /// (ROBOT: its wheels and mounts from its status, with default radii,
+    /// limits and masses).
+    ///
+    /// Links base_link, <wheel>_steer_link and <wheel>_wheel_link; joints
+    /// <wheel>_steer_joint (continuous, or revolute within the steering
+    /// limits) and <wheel>_drive_joint (continuous).
+    ///
+    /// Example: newheel urdf --robot config/robots/square4.toml > r1.urdf
+    Urdf(UrdfArgs),
 }
 
 /// Writes `text` and a newline to stdout. A closed pipe (`newheel ... |
@@ -167,6 +184,7 @@ pub fn run(cli: Cli) -> ExitCode {
         Command::Fail(args) => command::run(&args.remote, &args.robot, &args.command()),
         Command::Repair(args) => command::run(&args.remote, &args.robot, &args.repair()),
         Command::Eject(args) => command::run(&args.remote, &args.robot, &args.eject()),
+        Command::Urdf(args) => urdf::run(&args),
     };
     match result {
         Ok(code) => code,

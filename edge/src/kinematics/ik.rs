@@ -72,6 +72,9 @@ pub struct WheelTarget {
     /// Velocity the twist asks of this wheel that it cannot produce
     /// (sideways on a stuck wheel), m/s.
     pub lateral_error: f64,
+    /// cos(measured − target heading) of a steered wheel (1 without a
+    /// measurement).
+    pub cosine: f64,
 }
 
 /// The solver's output for one tick.
@@ -81,9 +84,28 @@ pub struct IkOutput {
     pub wheels: Vec<WheelTarget>,
     /// The factor applied by desaturation, in (0, 1].
     pub scale: f64,
-    /// The twist the wheels realise (the input times `scale`), about the
-    /// body origin.
+    /// The twist the wheels realise (the input times `scale`, and times
+    /// `alignment` with robot-wide cosine scaling), about the body origin.
     pub twist: Twist2,
+    /// The smallest cosine factor over the steered wheels, in [0, 1]: how
+    /// aligned the robot's wheels are with what they are asked to do.
+    pub alignment: f64,
+}
+
+/// How the speeds are scaled while wheels are still turning.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum CosineScaling {
+    /// Each wheel by the cosine of its own steering error (WPILib's
+    /// `cosineScale`). Wheels then disagree during transients, which moves
+    /// the ICR and makes them fight.
+    PerWheel,
+    /// Every wheel by the smallest factor (the worst-aligned wheel's,
+    /// never negative): the robot slows as one and the ICR stays put, like
+    /// proportional desaturation. The default.
+    #[default]
+    RobotWide,
+    /// No scaling.
+    Off,
 }
 
 /// Inverse kinematics for one robot model, with the per-wheel memory that
@@ -91,6 +113,7 @@ pub struct IkOutput {
 #[derive(Debug, Clone)]
 pub struct InverseKinematics {
     geo: Vec<Geo>,
+    cosine: CosineScaling,
     /// Last commanded steering angle per wheel (relative to mount yaw).
     last_angle: Vec<f64>,
 }
@@ -194,7 +217,16 @@ impl InverseKinematics {
                 }
             })
             .collect();
-        InverseKinematics { geo, last_angle }
+        InverseKinematics {
+            geo,
+            cosine: CosineScaling::default(),
+            last_angle,
+        }
+    }
+
+    /// Chooses how speeds are scaled while wheels still turn.
+    pub fn set_cosine_scaling(&mut self, mode: CosineScaling) {
+        self.cosine = mode;
     }
 
     /// Number of wheels.
@@ -305,16 +337,19 @@ impl InverseKinematics {
             vy: twist.vy * scale,
             wz: twist.wz * scale,
         };
+        // Cosine factor of each steered wheel: cos(measured − target),
+        // without another transcendental when the target is along the wanted
+        // velocity.
+        let mut common = 1.0f64;
         for (i, t) in out.wheels.iter_mut().enumerate() {
             t.speed *= scale;
             t.lateral_error *= scale;
+            t.cosine = 1.0;
             if let Some(&(mc, ms)) = measured.and_then(|m| m.get(i))
                 && mc.is_finite()
                 && matches!(self.geo[i].kind, Kind::Steered)
                 && t.speed != 0.0
             {
-                // cos(measured − target) without another transcendental
-                // when the target is along the wanted velocity.
                 let (hs, hc) = if t.steer_limited {
                     t.heading.sin_cos()
                 } else {
@@ -325,8 +360,25 @@ impl InverseKinematics {
                     let sign = if t.flipped { -1.0 } else { 1.0 };
                     (sign * vy / v, sign * vx / v)
                 };
-                t.speed *= mc * hc + ms * hs;
+                t.cosine = mc * hc + ms * hs;
+                common = common.min(t.cosine.max(0.0));
             }
+        }
+        let robot_wide = matches!(self.cosine, CosineScaling::RobotWide);
+        if robot_wide {
+            out.twist = Twist2 {
+                vx: out.twist.vx * common,
+                vy: out.twist.vy * common,
+                wz: out.twist.wz * common,
+            };
+        }
+        out.alignment = common;
+        for (i, t) in out.wheels.iter_mut().enumerate() {
+            t.speed *= match self.cosine {
+                CosineScaling::PerWheel => t.cosine,
+                CosineScaling::RobotWide => common,
+                CosineScaling::Off => 1.0,
+            };
             if !matches!(self.geo[i].kind, Kind::Stuck { .. }) {
                 self.last_angle[i] = t.steer_angle;
             }
@@ -476,6 +528,7 @@ mod tests {
     #[test]
     fn cosine_scaling_slows_a_turning_wheel() {
         let mut ik = InverseKinematics::new(&square());
+        ik.set_cosine_scaling(CosineScaling::PerWheel);
         let measured = [0.0, 0.0, 0.0, std::f64::consts::FRAC_PI_3];
         let out = ik.solve(
             Twist2 {
@@ -487,6 +540,22 @@ mod tests {
         );
         assert_relative_eq!(out.wheels[0].speed, 0.4, epsilon = 1e-12);
         assert_relative_eq!(out.wheels[3].speed, 0.2, epsilon = 1e-12);
+        // Robot-wide: everyone slows by the worst wheel's factor, so the
+        // ICR (here: none, a translation) does not move.
+        ik.set_cosine_scaling(CosineScaling::RobotWide);
+        let out = ik.solve(
+            Twist2 {
+                vx: 0.4,
+                vy: 0.0,
+                wz: 0.0,
+            },
+            Some(&measured),
+        );
+        for t in &out.wheels {
+            assert_relative_eq!(t.speed, 0.2, epsilon = 1e-12);
+        }
+        assert_relative_eq!(out.alignment, 0.5, epsilon = 1e-12);
+        assert_relative_eq!(out.twist.vx, 0.2, epsilon = 1e-12);
     }
 
     #[test]

@@ -8,7 +8,7 @@ pub mod ik;
 
 pub use feedforward::{WheelFeedForward, wheel_feedforward};
 pub use fk::{FkOutput, ForwardKinematics, Odometry, WheelMeasurement, fk_svd_baseline};
-pub use ik::{IkOutput, InverseKinematics, WheelTarget, ZERO_SPEED};
+pub use ik::{CosineScaling, IkOutput, InverseKinematics, WheelTarget, ZERO_SPEED};
 
 #[cfg(test)]
 mod props;

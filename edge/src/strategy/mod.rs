@@ -21,7 +21,8 @@
 //!    among the functional wheels is [`drag::ForceAllocator`].
 //! 5. A wheel is recommended for ejection when the feasible DOF falls
 //!    below 2 (the wheel whose removal restores the most freedom), or when
-//!    dragging it needs more force than a functional wheel can give.
+//!    dragging it needs more than 80 % of the force a functional wheel can
+//!    give (the margin is for slopes, softer ground and accelerating).
 
 pub mod drag;
 pub mod loads;
@@ -29,4 +30,4 @@ mod solution;
 
 pub use drag::{DragProblem, ForceAllocator, TerrainParams, locked_wheel_force};
 pub use loads::{level_loads, static_loads};
-pub use solution::{DragPlan, EjectReason, ModeError, ModeSolution, solve_mode};
+pub use solution::{DragPlan, EJECT_MARGIN, EjectReason, ModeError, ModeSolution, solve_mode};

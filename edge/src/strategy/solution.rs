@@ -10,6 +10,11 @@ use crate::geom::{twist_at_origin, unit, v2, wrap_angle};
 use crate::model::{RobotModel, Wheel};
 use crate::modes::{Feasible, FeasibleSet, LineConstraint, closest_on_axle, remap_lateral_to_yaw};
 
+/// A dragged wheel is a liability once dragging it needs more than this
+/// share of what the weakest functional wheel can give: the rest is the
+/// margin for slopes, softer ground and accelerating.
+pub const EJECT_MARGIN: f64 = 0.8;
+
 /// Why the strategy recommends ejecting a wheel.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum EjectReason {
@@ -20,7 +25,8 @@ pub enum EjectReason {
         /// DOF without it.
         dof_without: u8,
     },
-    /// Dragging it needs more force than a functional wheel can give.
+    /// Dragging it needs more than [`EJECT_MARGIN`] of the force a
+    /// functional wheel can give.
     TooMuchDrag {
         /// Peak functional-wheel force needed, N.
         needed: f64,
@@ -43,6 +49,9 @@ pub struct DragPlan {
     pub peak_force_translate: f64,
     /// Peak functional-wheel force rotating about `rotation_centre`, N.
     pub peak_force_rotate: f64,
+    /// Distance of the farthest wheel from `rotation_centre`, m: it bounds
+    /// the yaw rate so that no wheel outruns its speed limit.
+    pub rotation_reach: f64,
     /// Peak force of the naive strategy (translate along body x, rotate
     /// about the wheel centroid), N, for comparison.
     pub naive_peak_force: f64,
@@ -68,6 +77,8 @@ pub struct ModeSolution {
     /// Lateral-to-yaw gain of the constrained modes: the length that turns a
     /// lateral speed into a yaw rate, m.
     pub remap_radius: f64,
+    /// Distance of the farthest wheel from `centre`, m.
+    pub centre_reach: f64,
     /// Present when a wheel is being dragged.
     pub drag: Option<DragPlan>,
     /// Wheels recommended for ejection, with the reason.
@@ -277,7 +288,7 @@ pub fn solve_mode(
         // Translation is the motion the robot cannot do without; rotation
         // can always be made about the best centre.
         let needed = plan.peak_force_translate;
-        if needed > plan.capacity {
+        if needed > EJECT_MARGIN * plan.capacity {
             // The heaviest dragged wheel is the liability.
             if let Some(&i) = plan.dragged.iter().max_by(|&&a, &&b| {
                 let la = model.wheels()[a].limits.mass;
@@ -302,7 +313,13 @@ pub fn solve_mode(
         }
     }
 
+    let centre_reach = model
+        .wheels()
+        .iter()
+        .map(|w| (w.position() - centre).norm())
+        .fold(0.0, f64::max);
     Ok(ModeSolution {
+        centre_reach,
         requested: req,
         mode,
         feasible,
@@ -380,7 +397,13 @@ fn plan_drag(
         "drag: travel at {travel_heading:.3} rad needs {peak_force_translate:.1} N peak; rotate about ({:.3}, {:.3}) m needs {peak_force_rotate:.1} N; naive {naive_peak_force:.1} N; capacity {capacity:.1} N",
         rotation_centre.x, rotation_centre.y
     ));
+    let rotation_reach = model
+        .wheels()
+        .iter()
+        .map(|w| (w.position() - rotation_centre).norm())
+        .fold(0.0, f64::max);
     DragPlan {
+        rotation_reach,
         dragged: dragged.to_vec(),
         travel_heading,
         rotation_centre,

@@ -1,0 +1,261 @@
+//! The `sim-agent` command line: `scenarios` and `run`.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Parser, Subcommand};
+use newheel_edge::cli::{emit, parse_triple};
+use newheel_schemas::FailureKind;
+
+use crate::run::{RunResult, run_fast};
+use crate::scenario::{FailureEvent, Scenario, list};
+use crate::terrain::Preset;
+
+/// The newheel simulator: a planar physics world for robots built from
+/// NeWheel modules, the paper's failure experiments, and (distributed mode)
+/// the hardware of wheel agents over Zenoh.
+///
+/// Units are SI; frames follow REP-103.
+#[derive(Debug, Parser)]
+#[command(name = "sim-agent", version, about, long_about = None)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Cmd,
+}
+
+/// The commands.
+#[derive(Debug, Subcommand)]
+pub enum Cmd {
+    /// List the shipped scenarios.
+    Scenarios,
+    /// Run a scenario and print its results table.
+    Run(RunArgs),
+}
+
+/// `sim-agent run`.
+#[derive(Debug, Clone, Args)]
+pub struct RunArgs {
+    /// A scenario name (see `sim-agent scenarios`) or a scenario file.
+    pub scenario: String,
+    /// Fast lockstep mode: the agents' state machines and the physics in
+    /// one process, deterministic, far faster than real time.
+    #[arg(long)]
+    pub fast: bool,
+    /// Print one JSON object instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// Also write the trajectory plot (SVG).
+    #[arg(long, value_name = "FILE.svg")]
+    pub plot: Option<PathBuf>,
+    /// Use this robot description instead of the scenario's.
+    #[arg(long, value_name = "FILE.toml")]
+    pub robot: Option<PathBuf>,
+    /// Override every phase's goal X,Y,THETA (m, m, rad).
+    #[arg(long, value_name = "X,Y,THETA", allow_hyphen_values = true, value_parser = parse_triple)]
+    pub goal: Option<[f64; 3]>,
+    /// Add a failure WHEEL:steer|drive|both[:silent][@T] to the first phase
+    /// (T in s after the phase starts; silent: the hardware reports nothing).
+    #[arg(long, value_name = "SPEC", value_parser = parse_fail)]
+    pub fail: Vec<FailureEvent>,
+    /// Ground preset: concrete, gravel, regolith or sand.
+    #[arg(long, value_parser = parse_preset)]
+    pub terrain: Option<Preset>,
+}
+
+fn parse_preset(s: &str) -> Result<Preset, String> {
+    Preset::parse(s).ok_or_else(|| format!("{s:?} is not concrete, gravel, regolith or sand"))
+}
+
+/// Parses `WHEEL:steer|drive|both[:silent][@T]`.
+pub fn parse_fail(s: &str) -> Result<FailureEvent, String> {
+    let (spec, at) = match s.split_once('@') {
+        Some((a, t)) => (
+            a,
+            t.parse::<f64>()
+                .map_err(|_| format!("{s:?}: time {t:?} is not a number"))?,
+        ),
+        None => (s, 0.0),
+    };
+    if !(at.is_finite() && at >= 0.0) {
+        return Err(format!("{s:?}: the time must be ≥ 0 s"));
+    }
+    let mut parts = spec.split(':');
+    let wheel = parts
+        .next()
+        .filter(|w| !w.is_empty())
+        .ok_or_else(|| format!("{s:?}: expected WHEEL:KIND"))?;
+    let kind = parts
+        .next()
+        .and_then(FailureKind::parse)
+        .ok_or_else(|| format!("{s:?}: the kind must be steer, drive or both"))?;
+    let silent = match parts.next() {
+        None => false,
+        Some("silent") => true,
+        Some(x) => return Err(format!("{s:?}: {x:?} is not `silent`")),
+    };
+    Ok(FailureEvent {
+        wheel: wheel.to_owned(),
+        kind,
+        at,
+        silent,
+    })
+}
+
+fn table(r: &RunResult) -> String {
+    use std::fmt::Write as _;
+    let mut o = String::new();
+    let row = |o: &mut String, name: &str, p: &crate::run::PhaseResult| {
+        let _ = writeln!(
+            o,
+            "{:<26} {:>7} {:>8.1} {:>9.3} {:>9.3} {:>9.2} {:>9.1}  {}",
+            name,
+            if p.reached { "yes" } else { "no" },
+            p.time_s,
+            p.pose_error.position_m,
+            p.pose_error.heading_rad,
+            p.path_length_m,
+            p.energy_j,
+            p.modes
+                .iter()
+                .map(|m| m.as_str())
+                .collect::<Vec<_>>()
+                .join(" → ")
+        );
+    };
+    let _ = writeln!(o, "scenario {}", r.scenario);
+    let _ = writeln!(
+        o,
+        "{:<26} {:>7} {:>8} {:>9} {:>9} {:>9} {:>9}  modes",
+        "phase", "reached", "time s", "err m", "err rad", "path m", "energy J"
+    );
+    let whole = crate::run::PhaseResult {
+        name: "whole run".into(),
+        reached: r.reached,
+        time_s: r.time_s,
+        final_pose: r.final_pose,
+        pose_error: r.pose_error,
+        path_length_m: r.path_length_m,
+        modes: r.modes.clone(),
+        wheels: r.wheels.clone(),
+        energy_j: r.energy_j,
+        eject_recommended: r.eject_recommended.clone(),
+    };
+    for p in r.phases.iter().flatten() {
+        row(&mut o, &p.name, p);
+    }
+    row(&mut o, "whole run", &whole);
+    let _ = writeln!(
+        o,
+        "\n{:<12} {:>14} {:>14}",
+        "wheel", "peak force N", "mean force N"
+    );
+    for w in &r.wheels {
+        let _ = writeln!(
+            o,
+            "{:<12} {:>14.1} {:>14.1}",
+            w.id, w.peak_force_n, w.mean_force_n
+        );
+    }
+    let _ = writeln!(
+        o,
+        "\nfinal pose x {:.3} m, y {:.3} m, θ {:.3} rad (ground truth)",
+        r.final_pose.x, r.final_pose.y, r.final_pose.theta
+    );
+    if !r.eject_recommended.is_empty() {
+        let _ = writeln!(
+            o,
+            "ejection recommended: {}",
+            r.eject_recommended.join(", ")
+        );
+    }
+    o
+}
+
+fn run(args: &RunArgs) -> Result<ExitCode> {
+    if !args.fast {
+        bail!(
+            "distributed real-time mode is not available yet; run with --fast (the same agent logic, in lockstep with the physics)"
+        );
+    }
+    let mut s = Scenario::load(&args.scenario)?;
+    if let Some(r) = &args.robot {
+        s.robot = r.clone();
+    }
+    if let Some(g) = args.goal {
+        for p in &mut s.phases {
+            p.goal = g;
+        }
+    }
+    if let Some(t) = args.terrain {
+        s.terrain.preset = t;
+    }
+    if let Some(p) = s.phases.first_mut() {
+        p.failures.extend(args.fail.iter().cloned());
+    }
+    let tty = std::io::stderr().is_terminal();
+    let mut progress = |phase: &str, t: f64| {
+        if tty {
+            eprint!("\r{phase}: t = {t:.0} s   ");
+        } else if (t as u64).is_multiple_of(10) {
+            eprintln!("{phase}: t = {t:.0} s");
+        }
+    };
+    let (result, trace) =
+        run_fast(&s, &mut progress).with_context(|| format!("running {}", s.name))?;
+    if tty {
+        eprintln!();
+    }
+    if let Some(path) = &args.plot {
+        crate::plot::write_svg(&trace, path)
+            .with_context(|| format!("plotting to {}", path.display()))?;
+        eprintln!("wrote {}", path.display());
+    }
+    if args.json {
+        emit(&serde_json::to_string_pretty(&result).context("encoding the result")?)?;
+    } else {
+        emit(&table(&result))?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Runs a parsed command line.
+pub fn main_with(cli: Cli) -> ExitCode {
+    let result = match &cli.command {
+        Cmd::Scenarios => {
+            let rows: Vec<String> = list()
+                .into_iter()
+                .map(|(n, d)| format!("{n:<18} {d}"))
+                .collect();
+            emit(&rows.join("\n")).map(|()| ExitCode::SUCCESS)
+        }
+        Cmd::Run(a) => run(a),
+    };
+    match result {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("sim-agent: error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fail_specs() {
+        let f = parse_fail("w3:drive:silent@2.5").unwrap();
+        assert_eq!(
+            (f.wheel.as_str(), f.kind, f.silent, f.at),
+            ("w3", FailureKind::Drive, true, 2.5)
+        );
+        assert!(parse_fail("w3").is_err());
+        assert!(parse_fail("w3:melt").is_err());
+        assert!(parse_fail("w3:steer@-1").is_err());
+        assert!(parse_fail("w3:steer:loud").is_err());
+    }
+}

@@ -1,0 +1,437 @@
+//! Running a scenario in fast lockstep mode and measuring it: reached,
+//! time to goal, final pose error (ground truth), path length, modes,
+//! per-functional-wheel peak and mean force, and drive energy.
+
+use newheel_body_agent::BodyConfig;
+use newheel_edge::description::RobotDescription;
+use newheel_edge::geom::wrap_angle;
+use newheel_edge::model::RobotModel;
+use newheel_schemas::{
+    Command, CommandReply, FailureKind, GotoCommand, MotionMode, Pose2, WheelCommand, WheelId,
+};
+use serde::Serialize;
+
+use crate::fast::FastSim;
+use crate::physics::HwFault;
+use crate::scenario::{Phase, Scenario};
+use crate::trace::{PhaseMark, Sample, Trace};
+
+/// Position tolerance for "reached", m.
+pub const REACH_POSITION_M: f64 = 0.1;
+/// Heading tolerance for "reached", rad.
+pub const REACH_HEADING_RAD: f64 = 0.1;
+/// Trace sampling period, s.
+pub const SAMPLE_PERIOD: f64 = 0.05;
+
+/// Pose error against a goal.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PoseError {
+    /// Distance, m.
+    pub position_m: f64,
+    /// Heading difference, rad.
+    pub heading_rad: f64,
+}
+
+/// Force statistics of one functional wheel.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct WheelForces {
+    /// Wheel id.
+    pub id: String,
+    /// Largest horizontal contact force, N.
+    pub peak_force_n: f64,
+    /// Mean horizontal contact force while the robot moved, N.
+    pub mean_force_n: f64,
+}
+
+/// What one phase (or a whole single-phase run) measured.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PhaseResult {
+    /// Phase name.
+    pub name: String,
+    /// Goal reached within tolerance (ground truth).
+    pub reached: bool,
+    /// Time to goal (or the phase's duration), s.
+    pub time_s: f64,
+    /// Final ground-truth pose.
+    pub final_pose: Pose2,
+    /// Final pose error against the goal.
+    pub pose_error: PoseError,
+    /// Ground-truth path length, m.
+    pub path_length_m: f64,
+    /// Modes in effect, in order.
+    pub modes: Vec<MotionMode>,
+    /// Functional wheels' forces.
+    pub wheels: Vec<WheelForces>,
+    /// Drive energy, J.
+    pub energy_j: f64,
+    /// Wheels the strategy recommended ejecting during the phase.
+    pub eject_recommended: Vec<String>,
+}
+
+/// A whole run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunResult {
+    /// Scenario name.
+    pub scenario: String,
+    /// Every phase reached its goal.
+    pub reached: bool,
+    /// Total time, s.
+    pub time_s: f64,
+    /// Final ground-truth pose.
+    pub final_pose: Pose2,
+    /// Final pose error against the last goal.
+    pub pose_error: PoseError,
+    /// Total path length, m.
+    pub path_length_m: f64,
+    /// Every mode seen, in order.
+    pub modes: Vec<MotionMode>,
+    /// Functional wheels' forces over the run.
+    pub wheels: Vec<WheelForces>,
+    /// Total drive energy, J.
+    pub energy_j: f64,
+    /// Wheels the strategy recommended ejecting, over all phases.
+    pub eject_recommended: Vec<String>,
+    /// Per phase, for multi-phase scenarios.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub phases: Option<Vec<PhaseResult>>,
+}
+
+/// Why a run could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The robot description.
+    #[error("scenario {scenario}: robot description")]
+    Robot {
+        /// Scenario.
+        scenario: String,
+        /// Why.
+        #[source]
+        source: Box<newheel_edge::description::DescriptionError>,
+    },
+    /// An event names a wheel the robot does not have.
+    #[error("scenario {scenario}: no wheel {wheel:?} on the robot")]
+    UnknownWheel {
+        /// Scenario.
+        scenario: String,
+        /// The wheel.
+        wheel: String,
+    },
+    /// The body refused the goal.
+    #[error("scenario {scenario}, phase {phase}: the body refused the goal: {reason}")]
+    Refused {
+        /// Scenario.
+        scenario: String,
+        /// Phase.
+        phase: String,
+        /// Why.
+        reason: String,
+    },
+}
+
+fn pose_error(p: Pose2, g: Pose2) -> PoseError {
+    PoseError {
+        position_m: (p.x - g.x).hypot(p.y - g.y),
+        heading_rad: wrap_angle(p.theta - g.theta).abs(),
+    }
+}
+
+struct Acc {
+    peak: Vec<f64>,
+    sum: Vec<f64>,
+    n: Vec<u64>,
+}
+
+/// Runs `scenario` in fast mode. `progress` is called with (phase, sim
+/// time) about once per simulated second.
+pub fn run_fast(
+    scenario: &Scenario,
+    progress: &mut dyn FnMut(&str, f64),
+) -> Result<(RunResult, Trace), RunError> {
+    let model: RobotModel =
+        RobotDescription::load_model(&scenario.robot).map_err(|source| RunError::Robot {
+            scenario: scenario.name.clone(),
+            source: Box::new(source),
+        })?;
+    let ids: Vec<String> = model.wheels().iter().map(|w| w.id.to_string()).collect();
+    for p in &scenario.phases {
+        for w in p
+            .failures
+            .iter()
+            .map(|f| &f.wheel)
+            .chain(p.ejections.iter().map(|e| &e.wheel))
+            .chain(&p.repairs)
+        {
+            if !ids.contains(w) {
+                return Err(RunError::UnknownWheel {
+                    scenario: scenario.name.clone(),
+                    wheel: w.clone(),
+                });
+            }
+        }
+    }
+    let start = scenario.start_pose();
+    let mut sim = FastSim::new(scenario.terrain.clone(), 1e-3);
+    let mut body = BodyConfig::new(model.id().clone());
+    body.terrain = scenario.terrain.at(start.x, start.y);
+    let r = sim.add_robot(&model, start, body);
+    sim.run_for(0.2); // discovery settles
+    let mut trace = Trace {
+        scenario: scenario.name.clone(),
+        wheel_ids: ids.clone(),
+        wheel_mounts: model
+            .wheels()
+            .iter()
+            .map(|w| (w.mount.x, w.mount.y))
+            .collect(),
+        samples: Vec::new(),
+        phases: Vec::new(),
+    };
+    let mut results = Vec::new();
+    for phase in &scenario.phases {
+        results.push(run_phase(
+            &mut sim, r, scenario, phase, &mut trace, progress,
+        )?);
+    }
+    let last = results.last().cloned();
+    let total = |f: &dyn Fn(&PhaseResult) -> f64| results.iter().map(f).sum::<f64>();
+    let mut modes: Vec<MotionMode> = Vec::new();
+    for m in results.iter().flat_map(|p| p.modes.iter()) {
+        if modes.last() != Some(m) {
+            modes.push(*m);
+        }
+    }
+    let mut wheels: Vec<WheelForces> = Vec::new();
+    for id in &ids {
+        let of: Vec<&WheelForces> = results
+            .iter()
+            .flat_map(|p| p.wheels.iter())
+            .filter(|w| &w.id == id)
+            .collect();
+        if !of.is_empty() {
+            wheels.push(WheelForces {
+                id: id.clone(),
+                peak_force_n: of.iter().map(|w| w.peak_force_n).fold(0.0, f64::max),
+                mean_force_n: of.iter().map(|w| w.mean_force_n).sum::<f64>() / of.len() as f64,
+            });
+        }
+    }
+    let last = last.ok_or_else(|| RunError::Refused {
+        scenario: scenario.name.clone(),
+        phase: String::new(),
+        reason: "no phases".to_owned(),
+    })?;
+    let mut eject: Vec<String> = Vec::new();
+    for w in results.iter().flat_map(|p| p.eject_recommended.iter()) {
+        if !eject.contains(w) {
+            eject.push(w.clone());
+        }
+    }
+    let result = RunResult {
+        eject_recommended: eject,
+        scenario: scenario.name.clone(),
+        reached: results.iter().all(|p| p.reached),
+        time_s: total(&|p| p.time_s),
+        final_pose: last.final_pose,
+        pose_error: last.pose_error,
+        path_length_m: total(&|p| p.path_length_m),
+        modes,
+        wheels,
+        energy_j: total(&|p| p.energy_j),
+        phases: (results.len() > 1).then_some(results),
+    };
+    Ok((result, trace))
+}
+
+fn run_phase(
+    sim: &mut FastSim,
+    r: usize,
+    scenario: &Scenario,
+    phase: &Phase,
+    trace: &mut Trace,
+    progress: &mut dyn FnMut(&str, f64),
+) -> Result<PhaseResult, RunError> {
+    for w in &phase.repairs {
+        if let Ok(w) = WheelId::new(w.clone()) {
+            sim.repair(r, &w);
+        }
+    }
+    if phase.reset {
+        sim.reset(r, scenario.start_pose());
+    }
+    if phase.reset || !phase.repairs.is_empty() {
+        sim.run_for(0.1);
+    }
+    let goal = Pose2 {
+        x: phase.goal[0],
+        y: phase.goal[1],
+        theta: phase.goal[2],
+    };
+    trace.phases.push(PhaseMark {
+        name: phase.name.clone(),
+        start: trace.samples.len(),
+        goal,
+    });
+    let n = sim.robots[r].physics.modules.len();
+    let mut acc = Acc {
+        peak: vec![0.0; n],
+        sum: vec![0.0; n],
+        n: vec![0; n],
+    };
+    let energy0: f64 = sim.robots[r].physics.modules.iter().map(|m| m.energy).sum();
+    let t0 = sim.t;
+    let mut failures: Vec<_> = phase.failures.iter().collect();
+    let mut ejections: Vec<_> = phase.ejections.iter().collect();
+    let mut goal_sent = false;
+    let mut modes: Vec<MotionMode> = Vec::new();
+    let mut path = 0.0;
+    let mut last_pose = sim.robots[r].physics.pose;
+    let mut next_sample = sim.t;
+    let mut next_progress = sim.t + 1.0;
+    let mut reached_at: Option<f64> = None;
+    let mut eject: Vec<String> = Vec::new();
+    loop {
+        let tp = sim.t - t0;
+        // Timed events.
+        let due: Vec<_> = failures
+            .iter()
+            .filter(|f| f.at <= tp)
+            .map(|f| (*f).clone())
+            .collect();
+        failures.retain(|f| f.at > tp);
+        for f in due {
+            let fault = HwFault {
+                steer: matches!(f.kind, FailureKind::Steer | FailureKind::Both),
+                drive: matches!(f.kind, FailureKind::Drive | FailureKind::Both),
+                silent: f.silent,
+            };
+            if let Ok(w) = WheelId::new(f.wheel.clone()) {
+                sim.fail(r, &w, fault);
+            }
+        }
+        let due: Vec<_> = ejections
+            .iter()
+            .filter(|e| e.at <= tp)
+            .map(|e| e.wheel.clone())
+            .collect();
+        ejections.retain(|e| e.at > tp);
+        for w in due {
+            if let Ok(wheel) = WheelId::new(w) {
+                let _ = sim.command(r, Command::Eject(WheelCommand { wheel }));
+            }
+        }
+        // The goal goes out once the events at t = 0 have been seen by the
+        // body (one control period later), as an operator would send it.
+        if !goal_sent && tp >= 0.1 {
+            let reply = sim.command(
+                r,
+                Command::Goto(GotoCommand {
+                    x: goal.x,
+                    y: goal.y,
+                    theta: goal.theta,
+                }),
+            );
+            if let CommandReply::Error { reason, .. } = reply {
+                return Err(RunError::Refused {
+                    scenario: scenario.name.clone(),
+                    phase: phase.name.clone(),
+                    reason,
+                });
+            }
+            goal_sent = true;
+        }
+        sim.step();
+        let sr = &sim.robots[r];
+        let pose = sr.physics.pose;
+        path += (pose.x - last_pose.x).hypot(pose.y - last_pose.y);
+        last_pose = pose;
+        let mode = sr.body.status_mode();
+        if modes.last() != Some(&mode) {
+            modes.push(mode);
+            if let Some(sol) = sr.body.solution() {
+                for (w, _) in &sol.eject {
+                    if !eject.contains(&w.to_string()) {
+                        eject.push(w.to_string());
+                    }
+                }
+            }
+        }
+        if sim.t >= next_sample {
+            next_sample += SAMPLE_PERIOD;
+            let moving = sr.physics.velocity.norm() > 1e-3 || sr.physics.omega.abs() > 1e-3;
+            for (k, m) in sr.physics.modules.iter().enumerate() {
+                if m.attached && m.drives() {
+                    let f = m.force.norm();
+                    acc.peak[k] = acc.peak[k].max(f);
+                    if moving {
+                        acc.sum[k] += f;
+                        acc.n[k] += 1;
+                    }
+                }
+            }
+            trace.samples.push(Sample {
+                t: sim.t,
+                pose,
+                odom: sr.body.pose(),
+                mode,
+                wheel_headings: sr
+                    .physics
+                    .modules
+                    .iter()
+                    .map(|m| {
+                        if m.attached {
+                            wrap_angle(m.mount.yaw + m.steer)
+                        } else {
+                            f64::NAN
+                        }
+                    })
+                    .collect(),
+                wheel_forces: sr.physics.modules.iter().map(|m| m.force.norm()).collect(),
+            });
+        }
+        if sim.t >= next_progress {
+            next_progress += 1.0;
+            progress(&phase.name, sim.t - t0);
+        }
+        let st_reached = goal_sent && sr.body.goal_reached();
+        if st_reached && reached_at.is_none() {
+            reached_at = Some(sim.t - t0);
+        }
+        if st_reached || sim.t - t0 >= phase.timeout {
+            break;
+        }
+    }
+    let sr = &sim.robots[r];
+    let final_pose = sr.physics.pose;
+    let err = pose_error(final_pose, goal);
+    let energy1: f64 = sr.physics.modules.iter().map(|m| m.energy).sum();
+    let wheels = sr
+        .physics
+        .modules
+        .iter()
+        .enumerate()
+        .filter(|(k, m)| acc.peak[*k] > 0.0 || (m.attached && m.drives()))
+        .map(|(k, m)| WheelForces {
+            id: m.id.to_string(),
+            peak_force_n: acc.peak[k],
+            mean_force_n: if acc.n[k] > 0 {
+                acc.sum[k] / acc.n[k] as f64
+            } else {
+                0.0
+            },
+        })
+        .collect();
+    Ok(PhaseResult {
+        name: phase.name.clone(),
+        reached: reached_at.is_some()
+            && err.position_m <= REACH_POSITION_M
+            && err.heading_rad <= REACH_HEADING_RAD,
+        time_s: reached_at.unwrap_or(sim.t - t0),
+        final_pose,
+        pose_error: err,
+        path_length_m: path,
+        modes,
+        wheels,
+        energy_j: energy1 - energy0,
+        eject_recommended: eject,
+    })
+}

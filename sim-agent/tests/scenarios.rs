@@ -1,0 +1,153 @@
+//! Every shipped scenario in fast lockstep mode, with the outcomes the
+//! paper's strategy must produce.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use newheel_sim_agent::run::{REACH_HEADING_RAD, REACH_POSITION_M, run_fast};
+use newheel_sim_agent::scenario::{Scenario, list};
+
+fn check(name: &str) {
+    let s = Scenario::load(name).unwrap();
+    let (res, trace) = run_fast(&s, &mut |_, _| {}).unwrap();
+    let phases = res.phases.clone().unwrap_or_else(|| {
+        vec![newheel_sim_agent::run::PhaseResult {
+            name: "to goal".into(),
+            reached: res.reached,
+            time_s: res.time_s,
+            final_pose: res.final_pose,
+            pose_error: res.pose_error,
+            path_length_m: res.path_length_m,
+            modes: res.modes.clone(),
+            wheels: res.wheels.clone(),
+            energy_j: res.energy_j,
+            eject_recommended: res.eject_recommended.clone(),
+        }]
+    });
+    assert_eq!(phases.len(), s.phases.len());
+    for (p, spec) in phases.iter().zip(&s.phases) {
+        eprintln!(
+            "{name}/{}: reached {} in {:.1} s, error {:.3} m {:.3} rad, modes {:?}, peak {:.1} N",
+            p.name,
+            p.reached,
+            p.time_s,
+            p.pose_error.position_m,
+            p.pose_error.heading_rad,
+            p.modes,
+            p.wheels.iter().map(|w| w.peak_force_n).fold(0.0, f64::max)
+        );
+        if let Some(want) = spec.expect.reached {
+            assert_eq!(p.reached, want, "{name}/{}: {p:?}", p.name);
+            if want {
+                assert!(
+                    p.pose_error.position_m <= REACH_POSITION_M
+                        && p.pose_error.heading_rad <= REACH_HEADING_RAD
+                );
+            }
+        }
+        if let Some(want) = spec.expect.eject {
+            assert_eq!(
+                !p.eject_recommended.is_empty(),
+                want,
+                "{name}/{}: ejection advice {:?}",
+                p.name,
+                p.eject_recommended
+            );
+        }
+        if let Some(mode) = spec.expect.mode {
+            assert!(
+                p.modes.contains(&mode),
+                "{name}/{}: mode {mode:?} never picked: {:?}",
+                p.name,
+                p.modes
+            );
+        }
+    }
+    assert!(!trace.samples.is_empty());
+}
+
+macro_rules! scenario_tests {
+    ($($f:ident => $name:literal),* $(,)?) => {
+        $( #[test] fn $f() { check($name); } )*
+
+        #[test]
+        fn every_shipped_scenario_has_a_test() {
+            let tested = [$($name),*];
+            for (name, _) in list() {
+                assert!(tested.contains(&name.as_str()), "scenario {name} has no test");
+            }
+        }
+    };
+}
+
+scenario_tests! {
+    omni_4 => "omni-4",
+    omni_3 => "omni-3",
+    ackermann_4 => "ackermann-4",
+    ackermann_3 => "ackermann-3",
+    steered_drag_4 => "steered-drag-4",
+    steered_drag_3 => "steered-drag-3",
+    dead_drag_4 => "dead-drag-4",
+    dead_drag_3 => "dead-drag-3",
+    field_sequence => "field-sequence",
+    terrain_gravel => "terrain-gravel",
+    terrain_regolith => "terrain-regolith",
+    terrain_sand => "terrain-sand",
+    slope => "slope",
+    lose_wheel => "lose-wheel",
+}
+
+fn peak(res: &newheel_sim_agent::run::RunResult) -> f64 {
+    res.wheels
+        .iter()
+        .map(|w| w.peak_force_n)
+        .fold(0.0, f64::max)
+}
+
+fn mean(res: &newheel_sim_agent::run::RunResult) -> f64 {
+    res.wheels.iter().map(|w| w.mean_force_n).sum::<f64>() / res.wheels.len() as f64
+}
+
+/// Under the same failed drive, the drag-aware strategy (the failure is
+/// announced, the body plans around it) needs less functional-wheel force
+/// than the naive one (the same failure, silent: the body drives on as if
+/// the wheel were healthy). Measured on the mean force while moving: the
+/// peak is set by a transient (the switch from driving to the final turn
+/// about the dragged wheel) that reaches the friction limit; see issue 4's
+/// notes.
+#[test]
+fn drag_aware_strategy_lowers_functional_wheel_force() {
+    for name in ["steered-drag-4", "steered-drag-3"] {
+        let aware = Scenario::load(name).unwrap();
+        let mut naive = aware.clone();
+        naive.phases[0].failures[0].silent = true;
+        let (a, _) = run_fast(&aware, &mut |_, _| {}).unwrap();
+        let (n, _) = run_fast(&naive, &mut |_, _| {}).unwrap();
+        eprintln!(
+            "{name}: aware peak {:.1} N mean {:.1} N; naive peak {:.1} N mean {:.1} N",
+            peak(&a),
+            mean(&a),
+            peak(&n),
+            mean(&n)
+        );
+        assert!(
+            mean(&a) < 0.8 * mean(&n),
+            "{name}: aware mean {} N vs naive {} N",
+            mean(&a),
+            mean(&n)
+        );
+    }
+}
+
+/// The same scenario and seed give the same trajectory, bit for bit.
+#[test]
+fn same_seed_same_trajectory_bit_for_bit() {
+    let s = Scenario::load("field-sequence").unwrap();
+    let (_, a) = run_fast(&s, &mut |_, _| {}).unwrap();
+    let (_, b) = run_fast(&s, &mut |_, _| {}).unwrap();
+    assert_eq!(a.samples.len(), b.samples.len());
+    for (x, y) in a.samples.iter().zip(&b.samples) {
+        assert_eq!(x.pose.x.to_bits(), y.pose.x.to_bits());
+        assert_eq!(x.pose.y.to_bits(), y.pose.y.to_bits());
+        assert_eq!(x.pose.theta.to_bits(), y.pose.theta.to_bits());
+    }
+}
