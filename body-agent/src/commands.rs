@@ -258,6 +258,20 @@ impl BodyCore {
                     }
                 )))
             }
+            Command::SetPose(p) => {
+                if !p.is_finite() || p.x.abs() > MAX_GOAL_M || p.y.abs() > MAX_GOAL_M {
+                    return Err(CommandReply::error(
+                        ErrorCode::OutOfRange,
+                        "pose must be finite and within range",
+                    ));
+                }
+                self.set_pose(p);
+                self.planner.reset();
+                Ok(CommandReply::ack(format!(
+                    "odometry set to ({:.3}, {:.3}, {:.3})",
+                    p.x, p.y, p.theta
+                )))
+            }
             Command::Eject(w) => {
                 self.known_wheel(&w.wheel)?;
                 let remaining = self

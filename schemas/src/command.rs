@@ -176,6 +176,9 @@ pub enum Command {
     Repair(WheelCommand),
     /// Release a wheel from the body.
     Eject(WheelCommand),
+    /// Reset the odometry to a pose (the robot was put back by hand, or the
+    /// simulator reset it).
+    SetPose(crate::geometry::Pose2),
 }
 
 /// Why a command was refused.

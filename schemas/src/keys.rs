@@ -15,6 +15,7 @@
 //! newheel/hw/<wheel>/sensors                   put         SensorReading
 //! newheel/hw/<wheel>/coupling                  put         Coupling
 //! newheel/hw/<wheel>/release                   put         RobotId (eject request)
+//! newheel/sim/truth/<robot>                    put         Pose2 (ground truth)
 //! ```
 //!
 //! `hw` is reserved: no robot may be called `hw`.
@@ -93,9 +94,9 @@ pub fn wheel_state_all(robot: &RobotId) -> String {
 /// [`robot_id_allowed`].
 pub const HW: &str = "hw";
 
-/// A robot id may not collide with the reserved `hw` chunk.
+/// A robot id may not collide with the reserved `hw` and `sim` chunks.
 pub fn robot_id_allowed(robot: &RobotId) -> bool {
-    robot.as_str() != HW
+    robot.as_str() != HW && robot.as_str() != "sim"
 }
 
 /// `newheel/hw/<wheel>/command`: actuator commands to a module.
@@ -137,6 +138,11 @@ pub fn parse_hw_leaf(key: &str, leaf: &str) -> Option<WheelId> {
 /// `newheel/hw/*/command`: every module's actuator commands.
 pub fn hw_command_all() -> String {
     format!("{ROOT}/{HW}/*/command")
+}
+
+/// `newheel/sim/truth/<robot>`: the simulator's ground-truth pose.
+pub fn sim_truth(robot: &RobotId) -> String {
+    format!("{ROOT}/sim/truth/{robot}")
 }
 
 /// A wheel liveliness key, parsed.

@@ -33,6 +33,25 @@ pub enum Cmd {
     Scenarios,
     /// Run a scenario and print its results table.
     Run(RunArgs),
+    /// The main job: a full robot over Zenoh on loopback (the simulator, a
+    /// body agent and four wheel agents) through the paper's section VI
+    /// field sequence, narrated, then the results table and an SVG plot.
+    /// While it runs, `newheel status r1` works from another terminal.
+    Demo(DemoArgs),
+}
+
+/// `sim-agent demo`.
+#[derive(Debug, Clone, Args)]
+pub struct DemoArgs {
+    /// Where the simulator listens.
+    #[arg(long, default_value = "tcp/127.0.0.1:7447")]
+    pub listen: String,
+    /// Where to write the trajectory plot.
+    #[arg(long, value_name = "FILE.svg", default_value = "newheel-demo.svg")]
+    pub plot: PathBuf,
+    /// Print one JSON object instead of the table.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `sim-agent run`.
@@ -41,7 +60,9 @@ pub struct RunArgs {
     /// A scenario name (see `sim-agent scenarios`) or a scenario file.
     pub scenario: String,
     /// Fast lockstep mode: the agents' state machines and the physics in
-    /// one process, deterministic, far faster than real time.
+    /// one process, deterministic, far faster than real time. Without it
+    /// the run is distributed and real time: the simulator, the body agent
+    /// and the wheel agents as separate Zenoh peers on loopback.
     #[arg(long)]
     pub fast: bool,
     /// Print one JSON object instead of the table.
@@ -63,6 +84,9 @@ pub struct RunArgs {
     /// Ground preset: concrete, gravel, regolith or sand.
     #[arg(long, value_parser = parse_preset)]
     pub terrain: Option<Preset>,
+    /// Distributed mode: where the simulator listens.
+    #[arg(long, default_value = "tcp/127.0.0.1:7447")]
+    pub listen: String,
 }
 
 fn parse_preset(s: &str) -> Result<Preset, String> {
@@ -174,12 +198,54 @@ fn table(r: &RunResult) -> String {
     o
 }
 
-fn run(args: &RunArgs) -> Result<ExitCode> {
-    if !args.fast {
-        bail!(
-            "distributed real-time mode is not available yet; run with --fast (the same agent logic, in lockstep with the physics)"
-        );
+fn distributed(
+    s: &Scenario,
+    listen: &str,
+    narrate: bool,
+) -> Result<(RunResult, crate::trace::Trace)> {
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .context("starting the async runtime")?;
+    let opts = crate::distributed::Options {
+        listen: listen.to_owned(),
+        narrate,
+    };
+    rt.block_on(async {
+        tokio::select! {
+            r = crate::distributed::run_distributed(s, &opts) => r,
+            _ = tokio::signal::ctrl_c() => bail!("interrupted"),
+        }
+    })
+}
+
+fn output(
+    result: &RunResult,
+    trace: &crate::trace::Trace,
+    plot: Option<&PathBuf>,
+    json: bool,
+) -> Result<ExitCode> {
+    if let Some(path) = plot {
+        crate::plot::write_svg(trace, path)
+            .with_context(|| format!("plotting to {}", path.display()))?;
+        eprintln!("wrote {}", path.display());
     }
+    if json {
+        emit(&serde_json::to_string_pretty(result).context("encoding the result")?)?;
+    } else {
+        emit(&table(result))?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn demo(args: &DemoArgs) -> Result<ExitCode> {
+    let s = Scenario::load("field-sequence")?;
+    eprintln!("newheel demo: {}", s.description);
+    let (result, trace) = distributed(&s, &args.listen, true)?;
+    output(&result, &trace, Some(&args.plot), args.json)
+}
+
+fn run(args: &RunArgs) -> Result<ExitCode> {
     let mut s = Scenario::load(&args.scenario)?;
     if let Some(r) = &args.robot {
         s.robot = r.clone();
@@ -194,6 +260,10 @@ fn run(args: &RunArgs) -> Result<ExitCode> {
     }
     if let Some(p) = s.phases.first_mut() {
         p.failures.extend(args.fail.iter().cloned());
+    }
+    if !args.fast {
+        let (result, trace) = distributed(&s, &args.listen, !args.json)?;
+        return output(&result, &trace, args.plot.as_ref(), args.json);
     }
     let tty = std::io::stderr().is_terminal();
     let mut progress = |phase: &str, t: f64| {
@@ -232,6 +302,7 @@ pub fn main_with(cli: Cli) -> ExitCode {
             emit(&rows.join("\n")).map(|()| ExitCode::SUCCESS)
         }
         Cmd::Run(a) => run(a),
+        Cmd::Demo(a) => demo(a),
     };
     match result {
         Ok(c) => c,

@@ -16,10 +16,12 @@
 //! - [`cli`] — the `sim-agent` command line.
 
 pub mod cli;
+pub mod distributed;
 pub mod fast;
 pub mod physics;
 pub mod plot;
 pub mod run;
 pub mod scenario;
+pub mod server;
 pub mod terrain;
 pub mod trace;

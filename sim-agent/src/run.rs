@@ -108,6 +108,14 @@ pub enum RunError {
         #[source]
         source: Box<newheel_edge::description::DescriptionError>,
     },
+    /// The robot file could not be read.
+    #[error("scenario {scenario}: robot: {reason}")]
+    Urdf {
+        /// Scenario.
+        scenario: String,
+        /// Why, with its causes.
+        reason: String,
+    },
     /// An event names a wheel the robot does not have.
     #[error("scenario {scenario}: no wheel {wheel:?} on the robot")]
     UnknownWheel {
@@ -126,6 +134,17 @@ pub enum RunError {
         /// Why.
         reason: String,
     },
+}
+
+/// Loads a robot from a description file (`.toml`) or from URDF following
+/// newheel's convention (`.urdf`, see `newheel_edge::urdf`).
+pub fn load_robot(path: &std::path::Path) -> anyhow::Result<RobotModel> {
+    use anyhow::Context as _;
+    if path.extension().is_some_and(|e| e == "urdf") {
+        newheel_edge::urdf::load_urdf(path).with_context(|| format!("reading {}", path.display()))
+    } else {
+        Ok(RobotDescription::load_model(path)?)
+    }
 }
 
 fn pose_error(p: Pose2, g: Pose2) -> PoseError {
@@ -147,11 +166,10 @@ pub fn run_fast(
     scenario: &Scenario,
     progress: &mut dyn FnMut(&str, f64),
 ) -> Result<(RunResult, Trace), RunError> {
-    let model: RobotModel =
-        RobotDescription::load_model(&scenario.robot).map_err(|source| RunError::Robot {
-            scenario: scenario.name.clone(),
-            source: Box::new(source),
-        })?;
+    let model = load_robot(&scenario.robot).map_err(|e| RunError::Urdf {
+        scenario: scenario.name.clone(),
+        reason: format!("{e:#}"),
+    })?;
     let ids: Vec<String> = model.wheels().iter().map(|w| w.id.to_string()).collect();
     for p in &scenario.phases {
         for w in p
@@ -192,6 +210,16 @@ pub fn run_fast(
             &mut sim, r, scenario, phase, &mut trace, progress,
         )?);
     }
+    let result = combine(&scenario.name, &ids, results)?;
+    Ok((result, trace))
+}
+
+/// Combines per-phase results into a run result.
+pub fn combine(
+    scenario: &str,
+    ids: &[String],
+    results: Vec<PhaseResult>,
+) -> Result<RunResult, RunError> {
     let last = results.last().cloned();
     let total = |f: &dyn Fn(&PhaseResult) -> f64| results.iter().map(f).sum::<f64>();
     let mut modes: Vec<MotionMode> = Vec::new();
@@ -201,7 +229,7 @@ pub fn run_fast(
         }
     }
     let mut wheels: Vec<WheelForces> = Vec::new();
-    for id in &ids {
+    for id in ids {
         let of: Vec<&WheelForces> = results
             .iter()
             .flat_map(|p| p.wheels.iter())
@@ -216,7 +244,7 @@ pub fn run_fast(
         }
     }
     let last = last.ok_or_else(|| RunError::Refused {
-        scenario: scenario.name.clone(),
+        scenario: scenario.to_owned(),
         phase: String::new(),
         reason: "no phases".to_owned(),
     })?;
@@ -228,7 +256,7 @@ pub fn run_fast(
     }
     let result = RunResult {
         eject_recommended: eject,
-        scenario: scenario.name.clone(),
+        scenario: scenario.to_owned(),
         reached: results.iter().all(|p| p.reached),
         time_s: total(&|p| p.time_s),
         final_pose: last.final_pose,
@@ -239,7 +267,7 @@ pub fn run_fast(
         energy_j: total(&|p| p.energy_j),
         phases: (results.len() > 1).then_some(results),
     };
-    Ok((result, trace))
+    Ok(result)
 }
 
 fn run_phase(

@@ -151,3 +151,19 @@ fn same_seed_same_trajectory_bit_for_bit() {
         assert_eq!(x.pose.theta.to_bits(), y.pose.theta.to_bits());
     }
 }
+
+/// The simulator reads a robot from URDF that follows newheel's
+/// convention, and drives it like the TOML description.
+#[test]
+fn robot_from_urdf_runs_like_its_description() {
+    let mut s = Scenario::load("omni-4").unwrap();
+    let model = newheel_sim_agent::run::load_robot(&s.robot).unwrap();
+    let urdf = newheel_edge::urdf::to_urdf_string(&model).unwrap();
+    let path = std::env::temp_dir().join(format!("newheel-sim-{}.urdf", std::process::id()));
+    std::fs::write(&path, urdf).unwrap();
+    s.robot = path.clone();
+    let (res, _) = run_fast(&s, &mut |_, _| {}).unwrap();
+    std::fs::remove_file(&path).ok();
+    assert!(res.reached, "{res:?}");
+    assert_eq!(res.wheels.len(), 4);
+}
