@@ -16,6 +16,7 @@
 //! newheel/hw/<wheel>/coupling                  put         Coupling
 //! newheel/hw/<wheel>/release                   put         RobotId (eject request)
 //! newheel/sim/truth/<robot>                    put         Pose2 (ground truth)
+//! newheel/sim/ctl                              queryable   SimRequest -> SimReply
 //! ```
 //!
 //! `hw` is reserved: no robot may be called `hw`.
@@ -138,6 +139,11 @@ pub fn parse_hw_leaf(key: &str, leaf: &str) -> Option<WheelId> {
 /// `newheel/hw/*/command`: every module's actuator commands.
 pub fn hw_command_all() -> String {
     format!("{ROOT}/{HW}/*/command")
+}
+
+/// `newheel/sim/ctl`: the simulator's control queryable.
+pub fn sim_ctl() -> String {
+    format!("{ROOT}/sim/ctl")
 }
 
 /// `newheel/sim/truth/<robot>`: the simulator's ground-truth pose.

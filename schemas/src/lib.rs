@@ -16,6 +16,7 @@
 //! - [`hardware`] — a module's hardware interface (`Coupling`,
 //!   `ActuatorCommand`, `SensorReading`), keyed by module id.
 //! - [`command`] — `Command` and `CommandReply`, the mode names.
+//! - [`sim`] — control requests to the simulator.
 //! - [`status`] — `RobotStatus`.
 //! - [`codec`] — postcard (the compact default) and JSON, both strict and
 //!   size-bounded.
@@ -29,6 +30,7 @@ pub mod geometry;
 pub mod hardware;
 pub mod ids;
 pub mod keys;
+pub mod sim;
 pub mod status;
 pub mod wheel;
 
@@ -40,6 +42,7 @@ pub use command::{
 pub use geometry::{Mount, Pose2, Twist2, Vec2};
 pub use hardware::{ActuatorCommand, Coupling, FaultBits, SensorReading};
 pub use ids::{IdError, InstanceId, RobotId, WheelId};
+pub use sim::{SimReply, SimRequest};
 pub use status::{Fault, RobotStatus, WheelStatus};
 pub use wheel::{FailureFlags, FailureKind, WheelInfo, WheelLimits, WheelSetpoint, WheelState};
 

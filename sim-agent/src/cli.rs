@@ -38,6 +38,26 @@ pub enum Cmd {
     /// field sequence, narrated, then the results table and an SVG plot.
     /// While it runs, `newheel status r1` works from another terminal.
     Demo(DemoArgs),
+    /// Serve the simulated world for agents started separately: robots from
+    /// description files, each module's hardware interface (start one
+    /// `wheel-agent --hardware sim --id W` per module and a `body-agent`),
+    /// ground truth, and the control queryable `newheel/sim/ctl`.
+    Serve(ServeArgs),
+}
+
+/// `sim-agent serve`.
+#[derive(Debug, Clone, Args)]
+pub struct ServeArgs {
+    /// Robot description files (TOML or URDF), each spawned at its own
+    /// offset along y (3 m apart).
+    #[arg(long, value_name = "FILE")]
+    pub robot: Vec<PathBuf>,
+    /// Ground preset: concrete, gravel, regolith or sand.
+    #[arg(long, value_parser = parse_preset, default_value = "concrete")]
+    pub terrain: Preset,
+    /// Where the simulator's router listens.
+    #[arg(long, default_value = "tcp/127.0.0.1:7447")]
+    pub listen: String,
 }
 
 /// `sim-agent demo`.
@@ -238,6 +258,42 @@ fn output(
     Ok(ExitCode::SUCCESS)
 }
 
+fn serve(args: &ServeArgs) -> Result<ExitCode> {
+    let mut robots = Vec::new();
+    for (k, path) in args.robot.iter().enumerate() {
+        let model = crate::run::load_robot(path)?;
+        let pose = newheel_schemas::Pose2 {
+            x: 0.0,
+            y: 3.0 * k as f64,
+            theta: 0.0,
+        };
+        robots.push(crate::physics::Robot::from_model(&model, pose));
+    }
+    let world = std::sync::Arc::new(std::sync::Mutex::new(crate::server::World {
+        terrain: crate::terrain::Terrain::level(args.terrain),
+        robots,
+        t: 0.0,
+    }));
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .context("starting the async runtime")?;
+    rt.block_on(async {
+        let mut zargs = newheel_edge::net::ZenohArgs::loopback_test(false, vec![]);
+        zargs.mode = Some(newheel_edge::net::Mode::Router);
+        zargs.listen = vec![args.listen.clone()];
+        let session = newheel_edge::net::open_session(&zargs).await?;
+        eprintln!("simulator serving on {} (Ctrl-C to stop)", args.listen);
+        let shutdown = async {
+            let _ = tokio::signal::ctrl_c().await;
+        };
+        let r = crate::server::serve(world, session.clone(), 1e-3, shutdown).await;
+        let _ = session.close().await;
+        r
+    })?;
+    Ok(ExitCode::SUCCESS)
+}
+
 fn demo(args: &DemoArgs) -> Result<ExitCode> {
     let s = Scenario::load("field-sequence")?;
     eprintln!("newheel demo: {}", s.description);
@@ -303,6 +359,7 @@ pub fn main_with(cli: Cli) -> ExitCode {
         }
         Cmd::Run(a) => run(a),
         Cmd::Demo(a) => demo(a),
+        Cmd::Serve(a) => serve(a),
     };
     match result {
         Ok(c) => c,

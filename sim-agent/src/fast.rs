@@ -41,6 +41,8 @@ pub struct FastSim {
     pub control_period: f64,
     /// The robots.
     pub robots: Vec<SimRobot>,
+    /// Sensor noise and its seeded generator, if any.
+    pub noise: Option<(crate::physics::SensorNoise, rand::rngs::StdRng)>,
     next_control: f64,
 }
 
@@ -53,6 +55,7 @@ impl FastSim {
             dt,
             control_period: 0.02,
             robots: Vec::new(),
+            noise: None,
             next_control: 0.0,
         }
     }
@@ -229,6 +232,12 @@ impl FastSim {
         }
     }
 
+    /// Adds Gaussian sensor noise drawn from a generator seeded with `seed`.
+    pub fn set_noise(&mut self, noise: crate::physics::SensorNoise, seed: u64) {
+        use rand::SeedableRng;
+        self.noise = Some((noise, rand::rngs::StdRng::seed_from_u64(seed)));
+    }
+
     /// Sends a command to robot `r`'s body.
     pub fn command(&mut self, r: usize, cmd: Command) -> CommandReply {
         let sr = &mut self.robots[r];
@@ -260,7 +269,10 @@ impl FastSim {
     fn control(&mut self, r: usize) {
         let t = self.t;
         for k in 0..self.robots[r].wheels.len() {
-            let s = self.robots[r].physics.modules[k].sensors(t);
+            let mut s = self.robots[r].physics.modules[k].sensors(t);
+            if let Some((noise, rng)) = &mut self.noise {
+                noise.apply(&mut s, rng);
+            }
             let mut acts = Vec::new();
             self.robots[r].wheels[k].handle(t, WheelEvent::Sensors(s), &mut acts);
             self.route_wheel(r, k, acts);

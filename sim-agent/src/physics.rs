@@ -50,6 +50,31 @@ pub const CORNERING_STIFFNESS: f64 = 10.0;
 /// lateral force becomes a stiff damper instead of dividing by zero).
 pub const SLIP_SPEED_FLOOR: f64 = 0.05;
 
+/// Optional Gaussian sensor noise (standard deviations).
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorNoise {
+    /// Steering-angle noise, rad.
+    #[serde(default)]
+    pub angle: f64,
+    /// Rim-speed noise, m/s.
+    #[serde(default)]
+    pub speed: f64,
+}
+
+impl SensorNoise {
+    /// Adds noise drawn from `rng` to a reading.
+    pub fn apply(&self, r: &mut SensorReading, rng: &mut rand::rngs::StdRng) {
+        use rand_distr::{Distribution, Normal};
+        if let Ok(n) = Normal::new(0.0, self.angle.max(0.0)) {
+            r.steer_angle += n.sample(rng);
+        }
+        if let Ok(n) = Normal::new(0.0, self.speed.max(0.0)) {
+            r.wheel_speed += n.sample(rng);
+        }
+    }
+}
+
 /// A failure the hardware suffers.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct HwFault {

@@ -189,6 +189,9 @@ pub fn run_fast(
     }
     let start = scenario.start_pose();
     let mut sim = FastSim::new(scenario.terrain.clone(), 1e-3);
+    if let Some(noise) = scenario.noise {
+        sim.set_noise(noise, scenario.seed);
+    }
     let mut body = BodyConfig::new(model.id().clone());
     body.terrain = scenario.terrain.at(start.x, start.y);
     let r = sim.add_robot(&model, start, body);

@@ -116,6 +116,9 @@ pub struct Scenario {
     /// Ground.
     #[serde(default)]
     pub terrain: Terrain,
+    /// Sensor noise (none by default), drawn from `seed`.
+    #[serde(default)]
+    pub noise: Option<crate::physics::SensorNoise>,
     /// Phases, run in order.
     pub phases: Vec<Phase>,
     /// Where it was read from (not in the file).

@@ -122,6 +122,49 @@ pub async fn serve(
         .await
         .map_err(anyhow::Error::from_boxed)
         .context("declaring the release subscriber")?;
+    // Control requests, answered from the callback under the world lock.
+    let ctl_world = world.clone();
+    let _ctl = session
+        .declare_queryable(keys::sim_ctl())
+        .callback(move |query| {
+            use zenoh::Wait as _;
+            let reply = match query.payload().map(|p| {
+                newheel_edge::net::decode_payload::<newheel_schemas::SimRequest>(
+                    p,
+                    query
+                        .encoding()
+                        .unwrap_or(&zenoh::bytes::Encoding::default()),
+                )
+            }) {
+                None => newheel_schemas::SimReply::Error {
+                    reason: "the request travels as the query payload".to_owned(),
+                },
+                Some(Err(e)) => newheel_schemas::SimReply::Error {
+                    reason: format!("{e:#}"),
+                },
+                Some(Ok(req)) => match ctl_world.lock() {
+                    Ok(mut w) => match w.apply(req) {
+                        Ok(detail) => newheel_schemas::SimReply::Ok { detail },
+                        Err(reason) => newheel_schemas::SimReply::Error { reason },
+                    },
+                    Err(_) => newheel_schemas::SimReply::Error {
+                        reason: "world lock poisoned".to_owned(),
+                    },
+                },
+            };
+            let format = newheel_edge::net::reply_format(&query);
+            if let Ok((payload, encoding)) = encode_payload(&reply, format)
+                && let Err(e) = query
+                    .reply(keys::sim_ctl(), payload)
+                    .encoding(encoding)
+                    .wait()
+            {
+                tracing::warn!("sim control reply failed: {e}");
+            }
+        })
+        .await
+        .map_err(anyhow::Error::from_boxed)
+        .context("declaring the simulator's control queryable")?;
     let start = Instant::now();
     let mut tick = tokio::time::interval(Duration::from_millis(2));
     tick.set_missed_tick_behavior(MissedTickBehavior::Skip);
@@ -208,4 +251,205 @@ pub async fn serve(
         }
     }
     Ok(())
+}
+
+impl World {
+    /// Carries out a control request; refused requests change nothing.
+    pub fn apply(&mut self, req: newheel_schemas::SimRequest) -> Result<String, String> {
+        use newheel_schemas::{FailureKind, SimRequest};
+        match req {
+            SimRequest::Spawn { description, pose } => {
+                let d = newheel_edge::description::RobotDescription::parse(
+                    &description,
+                    "spawn request",
+                )
+                .map_err(|e| format!("{:#}", anyhow::Error::new(e)))?;
+                let model = d
+                    .to_model("spawn request")
+                    .map_err(|e| format!("{:#}", anyhow::Error::new(e)))?;
+                if !pose.is_finite() {
+                    return Err("pose must be finite".to_owned());
+                }
+                if self.robots.iter().any(|r| &r.id == model.id()) {
+                    return Err(format!("robot {} already exists", model.id()));
+                }
+                for w in model.wheels() {
+                    if self.module_mut(&w.id).is_some() {
+                        return Err(format!("module {} already exists", w.id));
+                    }
+                }
+                self.robots.push(Robot::from_model(&model, pose));
+                Ok(format!(
+                    "spawned {} with {} modules",
+                    model.id(),
+                    model.len()
+                ))
+            }
+            SimRequest::Remove { robot } => {
+                let before = self.robots.len();
+                self.robots.retain(|r| r.id != robot);
+                if self.robots.len() == before {
+                    return Err(format!("no robot {robot}"));
+                }
+                Ok(format!("removed {robot}"))
+            }
+            SimRequest::Attach {
+                wheel,
+                robot,
+                mount,
+            } => {
+                if !mount.is_finite() {
+                    return Err("mount must be finite".to_owned());
+                }
+                let target = self
+                    .robots
+                    .iter()
+                    .position(|r| r.id == robot)
+                    .ok_or_else(|| format!("no robot {robot}"))?;
+                let (r, k) = self
+                    .module_mut(&wheel)
+                    .ok_or_else(|| format!("no module {wheel}"))?;
+                let mut m = self.robots[r].modules.remove(k);
+                m.mount = mount;
+                m.attached = true;
+                m.left_at = None;
+                self.robots[target].modules.push(m);
+                Ok(format!("{wheel} attached to {robot}"))
+            }
+            SimRequest::Eject { wheel } => {
+                let (r, k) = self
+                    .module_mut(&wheel)
+                    .ok_or_else(|| format!("no module {wheel}"))?;
+                self.robots[r].eject(k);
+                Ok(format!("{wheel} released"))
+            }
+            SimRequest::Fail {
+                wheel,
+                kind,
+                silent,
+            } => {
+                let (r, k) = self
+                    .module_mut(&wheel)
+                    .ok_or_else(|| format!("no module {wheel}"))?;
+                let f = &mut self.robots[r].modules[k].fault;
+                f.steer |= matches!(kind, FailureKind::Steer | FailureKind::Both);
+                f.drive |= matches!(kind, FailureKind::Drive | FailureKind::Both);
+                f.silent = silent;
+                Ok(format!(
+                    "{wheel}: {} failure{}",
+                    kind.as_str(),
+                    if silent { " (silent)" } else { "" }
+                ))
+            }
+            SimRequest::Repair { wheel } => {
+                let (r, k) = self
+                    .module_mut(&wheel)
+                    .ok_or_else(|| format!("no module {wheel}"))?;
+                self.robots[r].modules[k].fault = crate::physics::HwFault::default();
+                Ok(format!("{wheel} repaired"))
+            }
+            SimRequest::SetTerrain {
+                preset,
+                slope,
+                downhill,
+            } => {
+                let p = crate::terrain::Preset::parse(&preset).ok_or_else(|| {
+                    format!("{preset:?} is not concrete, gravel, regolith or sand")
+                })?;
+                if !(slope.is_finite() && slope.abs() < 0.6 && downhill.is_finite()) {
+                    return Err("slope must be finite and below 0.6 rad".to_owned());
+                }
+                self.terrain = Terrain {
+                    preset: p,
+                    slope,
+                    downhill,
+                    patches: Vec::new(),
+                };
+                Ok(format!("terrain {preset}"))
+            }
+            SimRequest::Reset { robot, pose } => {
+                if !pose.is_finite() {
+                    return Err("pose must be finite".to_owned());
+                }
+                let r = self
+                    .robots
+                    .iter_mut()
+                    .find(|r| r.id == robot)
+                    .ok_or_else(|| format!("no robot {robot}"))?;
+                r.reset(pose);
+                Ok(format!("{robot} reset"))
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use newheel_schemas::{FailureKind, Pose2, RobotId, SimRequest};
+
+    fn world() -> World {
+        let mut w = World {
+            terrain: Terrain::default(),
+            robots: Vec::new(),
+            t: 0.0,
+        };
+        let text = std::fs::read_to_string(
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/robots/square4.toml"),
+        )
+        .unwrap();
+        w.apply(SimRequest::Spawn {
+            description: text,
+            pose: Pose2::default(),
+        })
+        .unwrap();
+        w
+    }
+
+    #[test]
+    fn control_requests_change_the_world_and_refusals_do_not() {
+        let mut w = world();
+        let wid = |s: &str| WheelId::new(s).unwrap();
+        assert!(
+            w.apply(SimRequest::Fail {
+                wheel: wid("w3"),
+                kind: FailureKind::Drive,
+                silent: true
+            })
+            .is_ok()
+        );
+        let (r, k) = w.module_mut(&wid("w3")).unwrap();
+        assert!(w.robots[r].modules[k].fault.drive && w.robots[r].modules[k].fault.silent);
+        assert!(w.apply(SimRequest::Eject { wheel: wid("w1") }).is_ok());
+        assert!(!w.robots[0].modules[0].attached);
+        assert!(w.apply(SimRequest::Eject { wheel: wid("nope") }).is_err());
+        assert!(
+            w.apply(SimRequest::SetTerrain {
+                preset: "mud".into(),
+                slope: 0.0,
+                downhill: 0.0
+            })
+            .is_err()
+        );
+        assert_eq!(w.terrain.preset, crate::terrain::Preset::Concrete);
+        assert!(
+            w.apply(SimRequest::Reset {
+                robot: RobotId::new("r1").unwrap(),
+                pose: Pose2 {
+                    x: 1.0,
+                    y: 0.0,
+                    theta: 0.0
+                }
+            })
+            .is_ok()
+        );
+        assert_eq!(w.robots[0].pose.x, 1.0);
+        assert!(
+            w.apply(SimRequest::Remove {
+                robot: RobotId::new("r1").unwrap()
+            })
+            .is_ok()
+        );
+        assert!(w.robots.is_empty());
+    }
 }

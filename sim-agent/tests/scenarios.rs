@@ -167,3 +167,23 @@ fn robot_from_urdf_runs_like_its_description() {
     assert!(res.reached, "{res:?}");
     assert_eq!(res.wheels.len(), 4);
 }
+
+/// With sensor noise the run is still deterministic for a seed, and a
+/// different seed gives a different (but still successful) run.
+#[test]
+fn noisy_sensors_are_deterministic_per_seed() {
+    let mut s = Scenario::load("omni-4").unwrap();
+    s.noise = Some(newheel_sim_agent::physics::SensorNoise {
+        angle: 0.002,
+        speed: 0.005,
+    });
+    s.seed = 7;
+    let (r1, a) = run_fast(&s, &mut |_, _| {}).unwrap();
+    let (_, b) = run_fast(&s, &mut |_, _| {}).unwrap();
+    s.seed = 8;
+    let (r2, c) = run_fast(&s, &mut |_, _| {}).unwrap();
+    let last = |t: &newheel_sim_agent::trace::Trace| t.samples.last().unwrap().pose;
+    assert_eq!(last(&a).x.to_bits(), last(&b).x.to_bits());
+    assert_ne!(last(&a).x.to_bits(), last(&c).x.to_bits());
+    assert!(r1.reached && r2.reached, "{r1:?} {r2:?}");
+}
