@@ -42,7 +42,7 @@ pub const DRIVE_TAU: f64 = 0.05;
 /// Motor torque constant used to report current, N·m/A.
 pub const TORQUE_CONSTANT: f64 = 0.1;
 /// Contact solver iterations per step.
-pub const ITERATIONS: usize = 8;
+pub const ITERATIONS: usize = 6;
 /// Cornering stiffness of a rolling wheel, per rad of slip angle, as a
 /// multiple of its normal load (rubber tyres: 5–15).
 pub const CORNERING_STIFFNESS: f64 = 10.0;
@@ -192,6 +192,9 @@ pub struct Robot {
     pub omega: f64,
     /// Its modules (ejected ones stay, detached).
     pub modules: Vec<Module>,
+    /// Normal loads of the attached modules on level ground, cached: they
+    /// change only when a module comes or goes.
+    level_loads: Option<Vec<f64>>,
 }
 
 impl Robot {
@@ -219,6 +222,7 @@ impl Robot {
             pose,
             velocity: Vector2::zeros(),
             omega: 0.0,
+            level_loads: None,
             modules: model
                 .wheels()
                 .iter()
@@ -266,12 +270,18 @@ impl Robot {
     /// the robot.
     pub fn eject(&mut self, k: usize) {
         let at = self.module_world(k);
+        self.level_loads = None;
         let m = &mut self.modules[k];
         m.attached = false;
         m.left_at = Some(at);
         m.force = Vector2::zeros();
         m.rim_speed = 0.0;
         m.steer_rate = 0.0;
+    }
+
+    /// Forgets the cached loads (after modules were added or removed).
+    pub fn invalidate_loads(&mut self) {
+        self.level_loads = None;
     }
 
     /// Puts the robot at `pose`, at rest (a scenario reset).
@@ -331,6 +341,9 @@ fn loads(pos: &[Vector2<f64>], cog: Vector2<f64>, w: f64, out: &mut Vec<f64>) {
 pub fn step(robot: &mut Robot, terrain: &Terrain, dt: f64) {
     let (mass, cog, inertia) = robot.mass_properties();
     let theta = robot.pose.theta;
+    // One sine and cosine of the heading for every rotation of the step.
+    let (st, ct) = theta.sin_cos();
+    let rot = |v: Vector2<f64>| Vector2::new(ct * v.x - st * v.y, st * v.x + ct * v.y);
     // 1. Actuators.
     for m in robot.modules.iter_mut().filter(|m| m.attached) {
         let lim = m.limits;
@@ -365,7 +378,10 @@ pub fn step(robot: &mut Robot, terrain: &Terrain, dt: f64) {
     // mass height moves the load towards the downhill wheels.
     let g_normal = GRAVITY * terrain.slope.cos();
     let g_plane_world = unit(terrain.downhill) * (GRAVITY * terrain.slope.sin());
-    let g_plane_body = rotate(g_plane_world, -theta);
+    let g_plane_body = Vector2::new(
+        ct * g_plane_world.x + st * g_plane_world.y,
+        -st * g_plane_world.x + ct * g_plane_world.y,
+    );
     let eff_cog = cog + g_plane_body * (robot.cog_height / g_normal.max(1e-6));
     let idx: Vec<usize> = (0..robot.modules.len())
         .filter(|&k| robot.modules[k].attached)
@@ -374,10 +390,19 @@ pub fn step(robot: &mut Robot, terrain: &Terrain, dt: f64) {
         .iter()
         .map(|&k| Vector2::new(robot.modules[k].mount.x, robot.modules[k].mount.y))
         .collect();
-    let mut ld = Vec::new();
-    loads(&pos, eff_cog, mass * g_normal, &mut ld);
+    let ld = match (&robot.level_loads, terrain.slope == 0.0) {
+        (Some(cached), true) if cached.len() == pos.len() => cached.clone(),
+        _ => {
+            let mut ld = Vec::new();
+            loads(&pos, eff_cog, mass * g_normal, &mut ld);
+            if terrain.slope == 0.0 {
+                robot.level_loads = Some(ld.clone());
+            }
+            ld
+        }
+    };
     // Velocity of the centre of mass (world).
-    let r_cog = rotate(cog, theta);
+    let r_cog = rot(cog);
     let mut v = robot.velocity + Vector2::new(-robot.omega * r_cog.y, robot.omega * r_cog.x);
     let mut w = robot.omega;
     // 3. External forces: slope pull, then rolling resistance per wheel.
@@ -388,7 +413,9 @@ pub fn step(robot: &mut Robot, terrain: &Terrain, dt: f64) {
         along: Vector2<f64>,
         across: Vector2<f64>,
         kinv: Matrix2<f64>,
-        kmat: Matrix2<f64>,
+        kl: f64,
+        kt: f64,
+        gamma: f64,
         mu: f64,
         drag_long: f64,
         drag_lat: f64,
@@ -400,8 +427,8 @@ pub fn step(robot: &mut Robot, terrain: &Terrain, dt: f64) {
         m.load = ld[j];
         m.impulse = Vector2::zeros();
         let mount = Vector2::new(m.mount.x, m.mount.y);
-        let r = rotate(mount - cog, theta);
-        let world = Vector2::new(robot.pose.x, robot.pose.y) + rotate(mount, theta);
+        let r = rot(mount - cog);
+        let world = Vector2::new(robot.pose.x, robot.pose.y) + rot(mount);
         let ground = terrain.at(world.x, world.y);
         let vc = v + Vector2::new(-w * r.y, w * r.x);
         if m.limits.passive && vc.norm() > 1e-6 {
@@ -421,13 +448,22 @@ pub fn step(robot: &mut Robot, terrain: &Terrain, dt: f64) {
         let rp = Vector2::new(-r.y, r.x);
         let kmat = Matrix2::identity() / mass + rp * rp.transpose() / inertia;
         let kinv = kmat.try_inverse().unwrap_or_else(Matrix2::zeros);
+        // Per-step constants of the contact: effective masses along and
+        // across, and the lateral compliance γ = 1 / (c·dt), c the lateral
+        // damping the cornering stiffness gives at this speed.
+        let kl = along.dot(&(kmat * along));
+        let kt = across.dot(&(kmat * across));
+        let damping = CORNERING_STIFFNESS * m.load / vc.norm().max(SLIP_SPEED_FLOOR);
+        let gamma = 1.0 / (damping * dt).max(1e-12);
         contacts.push(Contact {
             k,
             r,
             along,
             across,
             kinv,
-            kmat,
+            kl,
+            kt,
+            gamma,
             mu: ground.mu,
             drag_long: ground.drag_long,
             drag_lat: ground.drag_lat,
@@ -444,15 +480,9 @@ pub fn step(robot: &mut Robot, terrain: &Terrain, dt: f64) {
             let vc = v + Vector2::new(-w * c.r.y, w * c.r.x);
             let old = m.impulse;
             let mut acc = if m.drives() {
-                // Along: rigid, at the rim speed. Across: soft, with
-                // compliance γ = 1 / (c·dt), c the lateral damping that the
-                // cornering stiffness gives at this speed.
-                let kl = c.along.dot(&(c.kmat * c.along));
-                let kt = c.across.dot(&(c.kmat * c.across));
-                let dl = (m.rim_speed - vc.dot(&c.along)) / kl;
-                let damping = CORNERING_STIFFNESS * c.load / vc.norm().max(SLIP_SPEED_FLOOR);
-                let gamma = 1.0 / (damping * dt).max(1e-12);
-                let dlat = -(vc.dot(&c.across) + gamma * old.y) / (kt + gamma);
+                // Along: rigid, at the rim speed. Across: soft.
+                let dl = (m.rim_speed - vc.dot(&c.along)) / c.kl;
+                let dlat = -(vc.dot(&c.across) + c.gamma * old.y) / (c.kt + c.gamma);
                 old + Vector2::new(dl, dlat)
             } else {
                 let p_world = c.kinv * (-vc);

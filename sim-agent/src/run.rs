@@ -322,32 +322,34 @@ fn run_phase(
     let mut eject: Vec<String> = Vec::new();
     loop {
         let tp = sim.t - t0;
-        // Timed events.
-        let due: Vec<_> = failures
-            .iter()
-            .filter(|f| f.at <= tp)
-            .map(|f| (*f).clone())
-            .collect();
-        failures.retain(|f| f.at > tp);
-        for f in due {
-            let fault = HwFault {
-                steer: matches!(f.kind, FailureKind::Steer | FailureKind::Both),
-                drive: matches!(f.kind, FailureKind::Drive | FailureKind::Both),
-                silent: f.silent,
-            };
-            if let Ok(w) = WheelId::new(f.wheel.clone()) {
-                sim.fail(r, &w, fault);
+        // Timed events (checked only while some are pending).
+        if !failures.is_empty() || !ejections.is_empty() {
+            let due: Vec<_> = failures
+                .iter()
+                .filter(|f| f.at <= tp)
+                .map(|f| (*f).clone())
+                .collect();
+            failures.retain(|f| f.at > tp);
+            for f in due {
+                let fault = HwFault {
+                    steer: matches!(f.kind, FailureKind::Steer | FailureKind::Both),
+                    drive: matches!(f.kind, FailureKind::Drive | FailureKind::Both),
+                    silent: f.silent,
+                };
+                if let Ok(w) = WheelId::new(f.wheel.clone()) {
+                    sim.fail(r, &w, fault);
+                }
             }
-        }
-        let due: Vec<_> = ejections
-            .iter()
-            .filter(|e| e.at <= tp)
-            .map(|e| e.wheel.clone())
-            .collect();
-        ejections.retain(|e| e.at > tp);
-        for w in due {
-            if let Ok(wheel) = WheelId::new(w) {
-                let _ = sim.command(r, Command::Eject(WheelCommand { wheel }));
+            let due: Vec<_> = ejections
+                .iter()
+                .filter(|e| e.at <= tp)
+                .map(|e| e.wheel.clone())
+                .collect();
+            ejections.retain(|e| e.at > tp);
+            for w in due {
+                if let Ok(wheel) = WheelId::new(w) {
+                    let _ = sim.command(r, Command::Eject(WheelCommand { wheel }));
+                }
             }
         }
         // The goal goes out once the events at t = 0 have been seen by the

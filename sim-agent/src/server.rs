@@ -310,6 +310,8 @@ impl World {
                     .module_mut(&wheel)
                     .ok_or_else(|| format!("no module {wheel}"))?;
                 let mut m = self.robots[r].modules.remove(k);
+                self.robots[r].invalidate_loads();
+                self.robots[target].invalidate_loads();
                 m.mount = mount;
                 m.attached = true;
                 m.left_at = None;
