@@ -243,6 +243,9 @@ pub async fn run(
     let _bodies = session
         .liveliness()
         .declare_subscriber(keys::body_alive_all(&robot))
+        // With history: a body already running when this one starts is
+        // reported too, even if the start-up probe missed it.
+        .history(true)
         .callback(move |sample| {
             if sample.kind() == SampleKind::Put
                 && let Some(inst) = sample
