@@ -10,7 +10,6 @@ use std::time::Duration;
 use anyhow::{Context, Result, bail};
 use newheel_body_agent::{BodyAgentConfig, BodyConfig};
 use newheel_edge::cli::{Outcome, send_command};
-use newheel_edge::geom::wrap_angle;
 use newheel_edge::net::{
     Mode, ZenohArgs, decode_sample, listening_locators, open_session, random_instance,
 };
@@ -24,8 +23,7 @@ use zenoh::Session;
 
 use crate::physics::{HwFault, Robot};
 use crate::run::{
-    PhaseResult, PoseError, REACH_HEADING_RAD, REACH_POSITION_M, RunResult, SAMPLE_PERIOD,
-    WheelForces,
+    ForceStats, PhaseResult, REACH_HEADING_RAD, REACH_POSITION_M, RunResult, SAMPLE_PERIOD,
 };
 use crate::scenario::Scenario;
 use crate::server::{self, SharedWorld, World};
@@ -155,17 +153,7 @@ pub async fn run_distributed(scenario: &Scenario, opts: &Options) -> Result<(Run
         eprintln!("robot {robot_id}: {n} wheels discovered");
     }
     let ids: Vec<String> = model.wheels().iter().map(|w| w.id.to_string()).collect();
-    let mut trace = Trace {
-        scenario: scenario.name.clone(),
-        wheel_ids: ids.clone(),
-        wheel_mounts: model
-            .wheels()
-            .iter()
-            .map(|w| (w.mount.x, w.mount.y))
-            .collect(),
-        samples: Vec::new(),
-        phases: Vec::new(),
-    };
+    let mut trace = Trace::for_model(&scenario.name, &model);
     let mut results: Vec<PhaseResult> = Vec::new();
     let cmd = |c: Command| {
         let hub = hub.clone();
@@ -216,8 +204,7 @@ pub async fn run_distributed(scenario: &Scenario, opts: &Options) -> Result<(Run
         let mut eject_advice: Vec<String> = Vec::new();
         let mut path = 0.0;
         let mut last_pose = start;
-        let nm = model.len();
-        let (mut peak, mut sum, mut cnt) = (vec![0.0; nm], vec![0.0; nm], vec![0u64; nm]);
+        let mut forces = ForceStats::new(model.len());
         let energy0: f64 = world
             .lock()
             .map(|w| w.robots[0].modules.iter().map(|m| m.energy).sum())
@@ -296,35 +283,13 @@ pub async fn run_distributed(scenario: &Scenario, opts: &Options) -> Result<(Run
             let r = &w.robots[0];
             path += (r.pose.x - last_pose.x).hypot(r.pose.y - last_pose.y);
             last_pose = r.pose;
-            let moving = r.velocity.norm() > 1e-3 || r.omega.abs() > 1e-3;
-            for (k, m) in r.modules.iter().enumerate() {
-                if m.attached && m.drives() {
-                    let f = m.force.norm();
-                    peak[k] = f64::max(peak[k], f);
-                    if moving {
-                        sum[k] += f;
-                        cnt[k] += 1;
-                    }
-                }
-            }
-            trace.samples.push(Sample {
-                t: w.t,
-                pose: r.pose,
-                odom: st.as_ref().map_or(r.pose, |s| s.pose),
-                mode: st.as_ref().map_or(MotionMode::Immobile, |s| s.mode),
-                wheel_headings: r
-                    .modules
-                    .iter()
-                    .map(|m| {
-                        if m.attached {
-                            wrap_angle(m.mount.yaw + m.steer)
-                        } else {
-                            f64::NAN
-                        }
-                    })
-                    .collect(),
-                wheel_forces: r.modules.iter().map(|m| m.force.norm()).collect(),
-            });
+            forces.record(r);
+            trace.samples.push(Sample::of(
+                w.t,
+                r,
+                st.as_ref().map_or(r.pose, |s| s.pose),
+                st.as_ref().map_or(MotionMode::Immobile, |s| s.mode),
+            ));
             let same_goal = st.as_ref().is_some_and(|s| {
                 s.goal
                     .is_some_and(|g| (g.x - goal.x).abs() < 1e-9 && (g.y - goal.y).abs() < 1e-9)
@@ -347,10 +312,7 @@ pub async fn run_distributed(scenario: &Scenario, opts: &Options) -> Result<(Run
             bail!("world lock poisoned")
         };
         let r = &w.robots[0];
-        let err = PoseError {
-            position_m: (r.pose.x - goal.x).hypot(r.pose.y - goal.y),
-            heading_rad: wrap_angle(r.pose.theta - goal.theta).abs(),
-        };
+        let err = crate::run::pose_error(r.pose, goal);
         results.push(PhaseResult {
             name: phase.name.clone(),
             reached: reached_at.is_some()
@@ -361,21 +323,7 @@ pub async fn run_distributed(scenario: &Scenario, opts: &Options) -> Result<(Run
             pose_error: err,
             path_length_m: path,
             modes,
-            wheels: r
-                .modules
-                .iter()
-                .enumerate()
-                .filter(|(k, m)| peak[*k] > 0.0 || (m.attached && m.drives()))
-                .map(|(k, m)| WheelForces {
-                    id: m.id.to_string(),
-                    peak_force_n: peak[k],
-                    mean_force_n: if cnt[k] > 0 {
-                        sum[k] / cnt[k] as f64
-                    } else {
-                        0.0
-                    },
-                })
-                .collect(),
+            wheels: forces.wheels(r),
             energy_j: r.modules.iter().map(|m| m.energy).sum::<f64>() - energy0,
             eject_recommended: eject_advice,
         });

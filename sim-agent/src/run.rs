@@ -12,7 +12,7 @@ use newheel_schemas::{
 use serde::Serialize;
 
 use crate::fast::FastSim;
-use crate::physics::HwFault;
+use crate::physics::{HwFault, Robot};
 use crate::scenario::{Phase, Scenario};
 use crate::trace::{PhaseMark, Sample, Trace};
 
@@ -147,17 +147,108 @@ pub fn load_robot(path: &std::path::Path) -> anyhow::Result<RobotModel> {
     }
 }
 
-fn pose_error(p: Pose2, g: Pose2) -> PoseError {
+/// The error of pose `p` against goal `g`.
+pub fn pose_error(p: Pose2, g: Pose2) -> PoseError {
     PoseError {
         position_m: (p.x - g.x).hypot(p.y - g.y),
         heading_rad: wrap_angle(p.theta - g.theta).abs(),
     }
 }
 
-struct Acc {
+/// Per-module force statistics over a phase: the peak, and the mean while
+/// the robot moves, of each functional (attached, driving) module.
+#[derive(Debug, Clone)]
+pub struct ForceStats {
     peak: Vec<f64>,
     sum: Vec<f64>,
     n: Vec<u64>,
+}
+
+impl ForceStats {
+    /// Statistics for a robot with `n` modules.
+    pub fn new(n: usize) -> Self {
+        ForceStats {
+            peak: vec![0.0; n],
+            sum: vec![0.0; n],
+            n: vec![0; n],
+        }
+    }
+
+    /// Records one sample of `robot`'s contact forces.
+    pub fn record(&mut self, robot: &Robot) {
+        let moving = robot.velocity.norm() > 1e-3 || robot.omega.abs() > 1e-3;
+        for (k, m) in robot.modules.iter().enumerate() {
+            if m.attached && m.drives() {
+                let f = m.force.norm();
+                self.peak[k] = self.peak[k].max(f);
+                if moving {
+                    self.sum[k] += f;
+                    self.n[k] += 1;
+                }
+            }
+        }
+    }
+
+    /// The statistics of every module that was functional at some point.
+    pub fn wheels(&self, robot: &Robot) -> Vec<WheelForces> {
+        robot
+            .modules
+            .iter()
+            .enumerate()
+            .filter(|(k, m)| self.peak[*k] > 0.0 || (m.attached && m.drives()))
+            .map(|(k, m)| WheelForces {
+                id: m.id.to_string(),
+                peak_force_n: self.peak[k],
+                mean_force_n: if self.n[k] > 0 {
+                    self.sum[k] / self.n[k] as f64
+                } else {
+                    0.0
+                },
+            })
+            .collect()
+    }
+}
+
+impl Trace {
+    /// An empty trace of `scenario` for the wheels of `model`.
+    pub fn for_model(scenario: &str, model: &RobotModel) -> Self {
+        Trace {
+            scenario: scenario.to_owned(),
+            wheel_ids: model.wheels().iter().map(|w| w.id.to_string()).collect(),
+            wheel_mounts: model
+                .wheels()
+                .iter()
+                .map(|w| (w.mount.x, w.mount.y))
+                .collect(),
+            samples: Vec::new(),
+            phases: Vec::new(),
+        }
+    }
+}
+
+impl Sample {
+    /// A sample of `robot`'s ground truth at time `t`, with the body's
+    /// odometry pose and mode.
+    pub fn of(t: f64, robot: &Robot, odom: Pose2, mode: MotionMode) -> Self {
+        Sample {
+            t,
+            pose: robot.pose,
+            odom,
+            mode,
+            wheel_headings: robot
+                .modules
+                .iter()
+                .map(|m| {
+                    if m.attached {
+                        wrap_angle(m.mount.yaw + m.steer)
+                    } else {
+                        f64::NAN
+                    }
+                })
+                .collect(),
+            wheel_forces: robot.modules.iter().map(|m| m.force.norm()).collect(),
+        }
+    }
 }
 
 /// Runs `scenario` in fast mode. `progress` is called with (phase, sim
@@ -196,17 +287,7 @@ pub fn run_fast(
     body.terrain = scenario.terrain.at(start.x, start.y);
     let r = sim.add_robot(&model, start, body);
     sim.run_for(0.2); // discovery settles
-    let mut trace = Trace {
-        scenario: scenario.name.clone(),
-        wheel_ids: ids.clone(),
-        wheel_mounts: model
-            .wheels()
-            .iter()
-            .map(|w| (w.mount.x, w.mount.y))
-            .collect(),
-        samples: Vec::new(),
-        phases: Vec::new(),
-    };
+    let mut trace = Trace::for_model(&scenario.name, &model);
     let mut results = Vec::new();
     for phase in &scenario.phases {
         results.push(run_phase(
@@ -302,12 +383,7 @@ fn run_phase(
         start: trace.samples.len(),
         goal,
     });
-    let n = sim.robots[r].physics.modules.len();
-    let mut acc = Acc {
-        peak: vec![0.0; n],
-        sum: vec![0.0; n],
-        n: vec![0; n],
-    };
+    let mut forces = ForceStats::new(sim.robots[r].physics.modules.len());
     let energy0: f64 = sim.robots[r].physics.modules.iter().map(|m| m.energy).sum();
     let t0 = sim.t;
     let mut failures: Vec<_> = phase.failures.iter().collect();
@@ -390,36 +466,10 @@ fn run_phase(
         }
         if sim.t >= next_sample {
             next_sample += SAMPLE_PERIOD;
-            let moving = sr.physics.velocity.norm() > 1e-3 || sr.physics.omega.abs() > 1e-3;
-            for (k, m) in sr.physics.modules.iter().enumerate() {
-                if m.attached && m.drives() {
-                    let f = m.force.norm();
-                    acc.peak[k] = acc.peak[k].max(f);
-                    if moving {
-                        acc.sum[k] += f;
-                        acc.n[k] += 1;
-                    }
-                }
-            }
-            trace.samples.push(Sample {
-                t: sim.t,
-                pose,
-                odom: sr.body.pose(),
-                mode,
-                wheel_headings: sr
-                    .physics
-                    .modules
-                    .iter()
-                    .map(|m| {
-                        if m.attached {
-                            wrap_angle(m.mount.yaw + m.steer)
-                        } else {
-                            f64::NAN
-                        }
-                    })
-                    .collect(),
-                wheel_forces: sr.physics.modules.iter().map(|m| m.force.norm()).collect(),
-            });
+            forces.record(&sr.physics);
+            trace
+                .samples
+                .push(Sample::of(sim.t, &sr.physics, sr.body.pose(), mode));
         }
         if sim.t >= next_progress {
             next_progress += 1.0;
@@ -437,22 +487,7 @@ fn run_phase(
     let final_pose = sr.physics.pose;
     let err = pose_error(final_pose, goal);
     let energy1: f64 = sr.physics.modules.iter().map(|m| m.energy).sum();
-    let wheels = sr
-        .physics
-        .modules
-        .iter()
-        .enumerate()
-        .filter(|(k, m)| acc.peak[*k] > 0.0 || (m.attached && m.drives()))
-        .map(|(k, m)| WheelForces {
-            id: m.id.to_string(),
-            peak_force_n: acc.peak[k],
-            mean_force_n: if acc.n[k] > 0 {
-                acc.sum[k] / acc.n[k] as f64
-            } else {
-                0.0
-            },
-        })
-        .collect();
+    let wheels = forces.wheels(&sr.physics);
     Ok(PhaseResult {
         name: phase.name.clone(),
         reached: reached_at.is_some()

@@ -3,7 +3,6 @@
 
 use std::process::ExitCode;
 
-use anyhow::Context;
 use clap::Parser;
 use newheel_wheel_agent::args::Args;
 
@@ -11,24 +10,15 @@ use newheel_wheel_agent::args::Args;
 async fn main() -> ExitCode {
     newheel_edge::net::init_logging();
     let args = Args::parse();
-    match start(args).await {
-        Ok(()) => ExitCode::SUCCESS,
+    let config = match args.to_config() {
+        Ok(c) => c,
         Err(e) => {
             eprintln!("wheel-agent: error: {e:#}");
-            ExitCode::from(1)
+            return ExitCode::from(1);
         }
-    }
-}
-
-async fn start(args: Args) -> anyhow::Result<()> {
-    let config = args.to_config()?;
-    let session = newheel_edge::net::open_session(&args.zenoh)
-        .await
-        .context("opening the Zenoh session")?;
-    let shutdown = async {
-        let _ = tokio::signal::ctrl_c().await;
     };
-    let result = newheel_wheel_agent::run(config, session.clone(), shutdown).await;
-    let _ = session.close().await;
-    result
+    newheel_edge::net::run_agent("wheel-agent", &args.zenoh, |session, shutdown| {
+        newheel_wheel_agent::run(config, session, shutdown)
+    })
+    .await
 }

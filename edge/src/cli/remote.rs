@@ -337,6 +337,29 @@ pub(crate) fn remote_failure(robot: &RobotId, err: RemoteError) -> Result<ExitCo
     }
 }
 
+/// Queries a robot's status for a one-shot command. `Ok(Err(code))` means
+/// the robot did not answer or answered badly: the reason is already on
+/// stderr and `code` is the exit code to return.
+pub(crate) async fn status_or_exit(
+    session: &Session,
+    robot: &RobotId,
+    timeout: Duration,
+) -> Result<std::result::Result<RobotStatus, ExitCode>> {
+    match query_status(session, robot, timeout).await {
+        Ok(Some(status)) => Ok(Ok(status)),
+        Ok(None) => {
+            eprintln!(
+                "no status from robot {robot} on {} within {}: {}",
+                keys::status(robot),
+                secs(timeout),
+                unreachable_hint()
+            );
+            Ok(Err(ExitCode::from(1)))
+        }
+        Err(e) => remote_failure(robot, e).map(Err),
+    }
+}
+
 /// Where this session tried to connect and what it reached, for the
 /// message of an empty network: `tcp/127.0.0.1:7447; 0 peers, 0 routers
 /// reachable`.

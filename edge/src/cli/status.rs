@@ -26,7 +26,7 @@ use newheel_schemas::{Fault, Pose2, RobotId, RobotStatus, keys};
 
 use super::parse::parse_robot;
 use super::remote::{
-    RemoteArgs, error_chain, print_line, query_status, remote_failure, secs, unreachable_hint,
+    RemoteArgs, error_chain, print_line, query_status, secs, status_or_exit, unreachable_hint,
     with_session,
 };
 use crate::geom::wrap_angle;
@@ -73,18 +73,9 @@ pub fn run(args: &StatusArgs) -> Result<ExitCode> {
 async fn once(session: &Session, args: &StatusArgs) -> Result<ExitCode> {
     let robot = &args.robot;
     let timeout = args.remote.timeout;
-    let status = match query_status(session, robot, timeout).await {
-        Ok(Some(status)) => status,
-        Ok(None) => {
-            eprintln!(
-                "no status from robot {robot} on {} within {}: {}",
-                keys::status(robot),
-                secs(timeout),
-                unreachable_hint()
-            );
-            return Ok(ExitCode::from(1));
-        }
-        Err(e) => return remote_failure(robot, e),
+    let status = match status_or_exit(session, robot, timeout).await? {
+        Ok(status) => status,
+        Err(code) => return Ok(code),
     };
     if args.json {
         print_line(&serde_json::to_string_pretty(&status).context("encoding the status")?)?;

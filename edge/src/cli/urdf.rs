@@ -20,14 +20,11 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result};
 use clap::{ArgGroup, Args};
-use newheel_schemas::{FailureFlags, RobotId, RobotStatus, WheelLimits, keys};
+use newheel_schemas::{FailureFlags, RobotId, RobotStatus, WheelLimits};
 use zenoh::Session;
 
 use super::parse::parse_robot;
-use super::remote::{
-    RemoteArgs, error_chain, print_line, query_status, remote_failure, secs, unreachable_hint,
-    with_session,
-};
+use super::remote::{RemoteArgs, error_chain, print_line, status_or_exit, with_session};
 use crate::description::RobotDescription;
 use crate::model::{BodyParams, ModelError, RobotModel, Wheel};
 use crate::urdf::to_urdf_string;
@@ -78,18 +75,9 @@ pub fn run(args: &UrdfArgs) -> Result<ExitCode> {
 
 async fn live(session: &Session, robot: &RobotId, args: &UrdfArgs) -> Result<ExitCode> {
     let timeout = args.remote.timeout;
-    let status = match query_status(session, robot, timeout).await {
-        Ok(Some(status)) => status,
-        Ok(None) => {
-            eprintln!(
-                "no status from robot {robot} on {} within {}: {}",
-                keys::status(robot),
-                secs(timeout),
-                unreachable_hint()
-            );
-            return Ok(ExitCode::from(1));
-        }
-        Err(e) => return remote_failure(robot, e),
+    let status = match status_or_exit(session, robot, timeout).await? {
+        Ok(status) => status,
+        Err(code) => return Ok(code),
     };
     if status.wheels.is_empty() {
         eprintln!("robot {robot} has no wheels: there is nothing to export");

@@ -39,7 +39,7 @@ pub use codec::{
     parameters_want_json, query_wants_json, reply_format,
 };
 pub use logging::init_logging;
-pub use session::{listening_locators, open_session, open_with_config};
+pub use session::{listening_locators, open_session, open_with_config, run_agent};
 
 /// A per-process instance id (for liveliness keys): the start time in
 /// milliseconds since the Unix epoch in the top 48 bits and 16 random bits

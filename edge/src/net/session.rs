@@ -119,6 +119,36 @@ pub async fn listening_locators(session: &Session) -> Result<Vec<String>, NetErr
     Err(NetError::NoAdminSpace { zid })
 }
 
+/// The shell of every agent binary: opens the session from `args`, runs
+/// `agent(session, shutdown)` with Ctrl-C as the shutdown, closes the
+/// session, and maps the outcome to an exit code (errors are printed with
+/// their causes, prefixed by `name`).
+pub async fn run_agent<F, Fut>(name: &str, args: &ZenohArgs, agent: F) -> std::process::ExitCode
+where
+    F: FnOnce(Session, std::pin::Pin<Box<dyn std::future::Future<Output = ()> + Send>>) -> Fut,
+    Fut: std::future::Future<Output = anyhow::Result<()>>,
+{
+    let result = async {
+        let session = open_session(args)
+            .await
+            .map_err(|e| anyhow::Error::new(e).context("opening the Zenoh session"))?;
+        let shutdown = Box::pin(async {
+            let _ = tokio::signal::ctrl_c().await;
+        });
+        let result = agent(session.clone(), shutdown).await;
+        let _ = session.close().await;
+        result
+    }
+    .await;
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("{name}: error: {e:#}");
+            std::process::ExitCode::from(1)
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
