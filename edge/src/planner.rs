@@ -51,6 +51,21 @@ pub struct PlannerConfig {
     pub heading_gain: f64,
 }
 
+impl PlannerConfig {
+    /// This tuning for turning about a point `reach` m from the farthest
+    /// wheel: the yaw rate and yaw acceleration are capped so that wheel
+    /// moves no faster than `max_speed` and speeds up no harder than
+    /// `max_accel`. A `reach` of zero (or less) changes nothing.
+    pub fn capped_by_reach(self, reach: f64) -> Self {
+        let mut c = self;
+        if reach.is_finite() && reach > 1e-6 {
+            c.max_yaw_rate = c.max_yaw_rate.min(c.max_speed / reach);
+            c.max_yaw_accel = c.max_yaw_accel.min(c.max_accel / reach);
+        }
+        c
+    }
+}
+
 impl Default for PlannerConfig {
     /// 0.5 m/s, 0.8 rad/s, 0.5 m/s², 1.5 rad/s², 2 cm, 0.02 rad, align at
     /// 0.35 rad, gains 1.2 and 1.5 1/s.
@@ -175,20 +190,29 @@ impl Planner {
                 heading_error,
             };
         }
+        // Turning about a point far from some wheels: cap the yaw rate and
+        // yaw acceleration so the farthest wheel goes no faster, and speeds
+        // up no harder, than the planner allows for translation.
+        let reach = match (sol.feasible.shape(), &sol.drag) {
+            (Feasible::Line { .. }, _) => sol.centre_reach,
+            (Feasible::Omni, Some(plan)) => plan.rotation_reach,
+            _ => 0.0,
+        };
+        let cfg = cfg.capped_by_reach(reach);
         let (target, phase) = match (sol.mode, sol.feasible.shape()) {
             (MotionMode::Immobile, _) => (Twist2::ZERO, Phase::Unreachable),
             (_, Feasible::Line { point, heading }) => {
                 let pivot = closest_on_axle(point, heading, sol.centre);
-                self.about_point(pose, goal, pivot, heading, false, sol.centre_reach)
+                self.about_point(&cfg, pose, goal, pivot, heading, false)
             }
             (_, Feasible::Omni) => match &sol.drag {
                 Some(plan) => self.about_point(
+                    &cfg,
                     pose,
                     goal,
                     plan.rotation_centre,
                     plan.travel_heading,
                     true,
-                    plan.rotation_reach,
                 ),
                 None => (self.omni(pose, goal), Phase::Drive),
             },
@@ -206,7 +230,7 @@ impl Planner {
             }
         };
         self.phase = phase;
-        let twist = self.limit(target, dt);
+        let twist = self.limit(&cfg, target, dt);
         PlanStep {
             twist,
             phase,
@@ -254,20 +278,13 @@ impl Planner {
     /// only.
     fn about_point(
         &self,
+        cfg: &PlannerConfig,
         pose: Pose2,
         goal: Pose2,
         p: Vector2<f64>,
         front: f64,
         omni: bool,
-        reach: f64,
     ) -> (Twist2, Phase) {
-        // Turning about a point far from some wheels: cap the yaw rate so the
-        // farthest wheel goes no faster than the planner's speed limit.
-        let mut capped = self.cfg;
-        if reach > 1e-6 {
-            capped.max_yaw_rate = capped.max_yaw_rate.min(capped.max_speed / reach);
-        }
-        let cfg = &capped;
         let pw = body_to_world(pose, p);
         let pg = body_to_world(goal, p);
         let e = pg - pw;
@@ -338,14 +355,8 @@ impl Planner {
     }
 
     /// Limits the change from the last twist with one common factor.
-    fn limit(&mut self, target: Twist2, dt: f64) -> Twist2 {
-        let t = rate_limit(
-            self.last,
-            target,
-            self.cfg.max_accel,
-            self.cfg.max_yaw_accel,
-            dt,
-        );
+    fn limit(&mut self, cfg: &PlannerConfig, target: Twist2, dt: f64) -> Twist2 {
+        let t = rate_limit(self.last, target, cfg.max_accel, cfg.max_yaw_accel, dt);
         self.last = t;
         t
     }
@@ -408,6 +419,21 @@ mod tests {
 
     fn square() -> Vec<Wheel> {
         layout(&[(0.3, 0.3), (-0.3, 0.3), (-0.3, -0.3), (0.3, -0.3)])
+    }
+
+    /// Regression: turning about a dragged wheel, the yaw acceleration was
+    /// the centre-turn limit, so the far wheel had to speed up 2.5 times
+    /// harder than the translation limit and hit its torque limit.
+    #[test]
+    fn turning_about_a_far_point_caps_yaw_rate_and_acceleration() {
+        let cfg = PlannerConfig::default();
+        let c = cfg.capped_by_reach(0.85);
+        assert!((c.max_yaw_accel * 0.85 - cfg.max_accel).abs() < 1e-12);
+        assert!(c.max_yaw_rate * 0.85 <= cfg.max_speed + 1e-12);
+        // Near points change nothing; nonsense changes nothing.
+        assert_eq!(cfg.capped_by_reach(0.1), cfg);
+        assert_eq!(cfg.capped_by_reach(0.0), cfg);
+        assert_eq!(cfg.capped_by_reach(f64::NAN), cfg);
     }
 
     fn triangle() -> Vec<Wheel> {

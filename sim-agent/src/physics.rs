@@ -46,6 +46,14 @@ pub const ITERATIONS: usize = 6;
 /// Cornering stiffness of a rolling wheel, per rad of slip angle, as a
 /// multiple of its normal load (rubber tyres: 5–15).
 pub const CORNERING_STIFFNESS: f64 = 10.0;
+/// Longitudinal slip damping of a driven wheel: drive force per m/s of
+/// slip speed (rim minus ground), as a multiple of its normal load, s/m.
+/// At 0.5 m/s it equals a slip-ratio stiffness of 50, stiff rubber on firm
+/// ground, so odometry drifts by about 1 % under a typical drive force.
+/// The drive is not a rigid velocity constraint: wheels whose rim speeds
+/// disagree by a few mm/s (as they do while steering at a standstill) then
+/// cost a few newtons, not the friction limit.
+pub const LONGITUDINAL_DAMPING: f64 = 100.0;
 /// Below this contact speed, m/s, the slip angle is taken against it (the
 /// lateral force becomes a stiff damper instead of dividing by zero).
 pub const SLIP_SPEED_FLOOR: f64 = 0.05;
@@ -416,6 +424,7 @@ pub fn step(robot: &mut Robot, terrain: &Terrain, dt: f64) {
         kl: f64,
         kt: f64,
         gamma: f64,
+        gamma_l: f64,
         mu: f64,
         drag_long: f64,
         drag_lat: f64,
@@ -455,6 +464,7 @@ pub fn step(robot: &mut Robot, terrain: &Terrain, dt: f64) {
         let kt = across.dot(&(kmat * across));
         let damping = CORNERING_STIFFNESS * m.load / vc.norm().max(SLIP_SPEED_FLOOR);
         let gamma = 1.0 / (damping * dt).max(1e-12);
+        let gamma_l = 1.0 / (LONGITUDINAL_DAMPING * m.load * dt).max(1e-12);
         contacts.push(Contact {
             k,
             r,
@@ -464,6 +474,7 @@ pub fn step(robot: &mut Robot, terrain: &Terrain, dt: f64) {
             kl,
             kt,
             gamma,
+            gamma_l,
             mu: ground.mu,
             drag_long: ground.drag_long,
             drag_lat: ground.drag_lat,
@@ -480,8 +491,8 @@ pub fn step(robot: &mut Robot, terrain: &Terrain, dt: f64) {
             let vc = v + Vector2::new(-w * c.r.y, w * c.r.x);
             let old = m.impulse;
             let mut acc = if m.drives() {
-                // Along: rigid, at the rim speed. Across: soft.
-                let dl = (m.rim_speed - vc.dot(&c.along)) / c.kl;
+                // Along and across: soft, the tyre's slip stiffnesses.
+                let dl = (m.rim_speed - vc.dot(&c.along) - c.gamma_l * old.x) / (c.kl + c.gamma_l);
                 let dlat = -(vc.dot(&c.across) + c.gamma * old.y) / (c.kt + c.gamma);
                 old + Vector2::new(dl, dlat)
             } else {
@@ -567,6 +578,35 @@ mod tests {
         let (m, _, _) = r.mass_properties();
         let sum: f64 = r.modules.iter().map(|m| m.load).sum();
         assert!((sum - m * GRAVITY).abs() < 1e-6);
+    }
+
+    /// Regression: with the drive as a rigid velocity constraint, wheels at
+    /// different headings whose rims creep at a few mm/s in disagreement
+    /// (as they do while steering at a standstill) pushed against each
+    /// other at the friction limit. With the tyre's longitudinal slip
+    /// compliance they cost a few newtons.
+    #[test]
+    fn standstill_rim_speed_mismatch_costs_newtons_not_the_friction_limit() {
+        let mut r = square();
+        for (k, m) in r.modules.iter_mut().enumerate() {
+            m.steer = 0.4 * k as f64;
+            m.rim_speed = if k % 2 == 0 { 0.002 } else { -0.002 };
+            m.cmd.drive_speed = m.rim_speed;
+        }
+        let t = Terrain::default();
+        for _ in 0..200 {
+            step(&mut r, &t, 1e-3);
+        }
+        for m in &r.modules {
+            let friction = Terrain::default().at(0.0, 0.0).mu * m.load;
+            assert!(
+                m.force.norm() < 0.4 * friction,
+                "{}: {} N of {} N",
+                m.id,
+                m.force.norm(),
+                friction
+            );
+        }
     }
 
     /// A locked wheel dragged sideways costs more force than one dragged

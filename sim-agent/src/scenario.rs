@@ -62,6 +62,11 @@ pub struct Expect {
     /// The strategy must (or must not) recommend an ejection.
     #[serde(default)]
     pub eject: Option<bool>,
+    /// The run must end within this distance of the goal (ground truth),
+    /// m: for cases that get close but where slip leaves the odometry off
+    /// by more than the 0.1 m of `reached`.
+    #[serde(default)]
+    pub within_m: Option<f64>,
 }
 
 /// One phase.

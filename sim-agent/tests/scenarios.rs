@@ -44,6 +44,14 @@ fn check(name: &str) {
                 );
             }
         }
+        if let Some(within) = spec.expect.within_m {
+            assert!(
+                p.pose_error.position_m <= within,
+                "{name}/{}: ended {:.3} m from the goal, want ≤ {within} m",
+                p.name,
+                p.pose_error.position_m
+            );
+        }
         if let Some(want) = spec.expect.eject {
             assert_eq!(
                 !p.eject_recommended.is_empty(),
@@ -110,10 +118,8 @@ fn mean(res: &newheel_sim_agent::run::RunResult) -> f64 {
 /// Under the same failed drive, the drag-aware strategy (the failure is
 /// announced, the body plans around it) needs less functional-wheel force
 /// than the naive one (the same failure, silent: the body drives on as if
-/// the wheel were healthy). Measured on the mean force while moving: the
-/// peak is set by a transient (the switch from driving to the final turn
-/// about the dragged wheel) that reaches the friction limit; see issue 4's
-/// notes.
+/// the wheel were healthy): a peak and a mean (while moving) both at least
+/// 20 % lower.
 #[test]
 fn drag_aware_strategy_lowers_functional_wheel_force() {
     for name in ["steered-drag-4", "steered-drag-3"] {
@@ -128,6 +134,12 @@ fn drag_aware_strategy_lowers_functional_wheel_force() {
             mean(&a),
             peak(&n),
             mean(&n)
+        );
+        assert!(
+            peak(&a) < 0.8 * peak(&n),
+            "{name}: aware peak {} N vs naive {} N",
+            peak(&a),
+            peak(&n)
         );
         assert!(
             mean(&a) < 0.8 * mean(&n),

@@ -227,8 +227,12 @@ impl LocalController {
         let speed_err = reference - sensors.wheel_speed;
         let mut drive =
             reference + self.cfg.drive_kp * speed_err + self.cfg.drive_ki * self.drive_i;
-        if holding {
-            // Stop: no integral push against a stopped body.
+        if holding || speed_ref == 0.0 {
+            // Stop (an expired setpoint, or the body asks for zero speed):
+            // no integral or proportional push against a stopped body. A
+            // wheel that corrects its own creep while the others do too
+            // pushes against them; stopping the motor is what every wheel
+            // can agree on.
             self.drive_i = 0.0;
             drive = 0.0;
         }
@@ -364,6 +368,39 @@ mod tests {
         // And it was still driving before the lifetime ran out.
         let before = log.iter().find(|(t, _)| *t >= 1.2).unwrap().1;
         assert!(before.wheel_speed > 0.7, "{before:?}");
+    }
+
+    /// Regression: asked for zero speed, the drive PI kept correcting the
+    /// wheel's creep with its P and I terms; wheels at different headings
+    /// then crept against each other (and against a dragged wheel) while
+    /// they steered at a standstill.
+    #[test]
+    fn zero_speed_reference_stops_the_motor_instead_of_correcting_creep() {
+        let limits = WheelLimits::default();
+        let mut c = LocalController::new(ControllerConfig::default(), limits, 0.0);
+        // Drive a while, so the integrator holds something.
+        let mut t = 0.0;
+        for k in 0..100 {
+            c.set_setpoint(sp(k, 0.0, 0.5), t);
+            let s = SensorReading {
+                wheel_speed: 0.45,
+                ..SensorReading::default()
+            };
+            c.step(t, &s, &FailureFlags::HEALTHY);
+            t += 0.01;
+        }
+        // Now zero speed, with the wheel still creeping backwards.
+        let mut last = f64::NAN;
+        for k in 100..400 {
+            c.set_setpoint(sp(k, 1.0, 0.0), t);
+            let s = SensorReading {
+                wheel_speed: -0.003,
+                ..SensorReading::default()
+            };
+            last = c.step(t, &s, &FailureFlags::HEALTHY).drive_speed;
+            t += 0.01;
+        }
+        assert_eq!(last, 0.0, "no push against the creep");
     }
 
     #[test]

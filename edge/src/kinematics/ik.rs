@@ -92,6 +92,14 @@ pub struct IkOutput {
     pub alignment: f64,
 }
 
+/// Steering error beyond which [`CosineScaling::AlignFirst`] holds the
+/// drive, rad (about 29°).
+pub const ALIGN_GATE_RAD: f64 = 0.5;
+/// Steering error within which [`CosineScaling::AlignFirst`] allows full
+/// speed, rad (about 6°). Between the two the speed ramps linearly in the
+/// cosine of the worst wheel's error.
+pub const ALIGN_FULL_RAD: f64 = 0.1;
+
 /// How the speeds are scaled while wheels are still turning.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum CosineScaling {
@@ -101,9 +109,17 @@ pub enum CosineScaling {
     PerWheel,
     /// Every wheel by the smallest factor (the worst-aligned wheel's,
     /// never negative): the robot slows as one and the ICR stays put, like
-    /// proportional desaturation. The default.
-    #[default]
+    /// proportional desaturation.
     RobotWide,
+    /// Robot-wide, and the robot waits for its wheels: no drive at all while
+    /// any steered wheel is more than [`ALIGN_GATE_RAD`] off its target,
+    /// then a linear ramp in the cosine up to full speed within
+    /// [`ALIGN_FULL_RAD`].
+    /// Misaligned wheels that drive push against each other and against any
+    /// dragged wheel; waiting costs a fraction of a second and saves the
+    /// friction budget. The default.
+    #[default]
+    AlignFirst,
     /// No scaling.
     Off,
 }
@@ -364,7 +380,14 @@ impl InverseKinematics {
                 common = common.min(t.cosine.max(0.0));
             }
         }
-        let robot_wide = matches!(self.cosine, CosineScaling::RobotWide);
+        if matches!(self.cosine, CosineScaling::AlignFirst) {
+            let (gate, full) = (ALIGN_GATE_RAD.cos(), ALIGN_FULL_RAD.cos());
+            common = ((common - gate) / (full - gate)).clamp(0.0, 1.0);
+        }
+        let robot_wide = matches!(
+            self.cosine,
+            CosineScaling::RobotWide | CosineScaling::AlignFirst
+        );
         if robot_wide {
             out.twist = Twist2 {
                 vx: out.twist.vx * common,
@@ -376,7 +399,7 @@ impl InverseKinematics {
         for (i, t) in out.wheels.iter_mut().enumerate() {
             t.speed *= match self.cosine {
                 CosineScaling::PerWheel => t.cosine,
-                CosineScaling::RobotWide => common,
+                CosineScaling::RobotWide | CosineScaling::AlignFirst => common,
                 CosineScaling::Off => 1.0,
             };
             if !matches!(self.geo[i].kind, Kind::Stuck { .. }) {
@@ -556,6 +579,33 @@ mod tests {
         }
         assert_relative_eq!(out.alignment, 0.5, epsilon = 1e-12);
         assert_relative_eq!(out.twist.vx, 0.2, epsilon = 1e-12);
+    }
+
+    /// Regression: with plain robot-wide cosine scaling, a wheel 50° off
+    /// still drove at 64 % and pushed sideways against the others (the
+    /// friction limit at the start of a turn about a dragged wheel).
+    #[test]
+    fn align_first_holds_the_drive_until_the_wheels_are_near_their_targets() {
+        let mut ik = InverseKinematics::new(&square());
+        assert_eq!(ik.cosine, CosineScaling::AlignFirst, "the default");
+        let twist = Twist2 {
+            vx: 0.4,
+            vy: 0.0,
+            wz: 0.0,
+        };
+        let speed_with = |ik: &mut InverseKinematics, off: f64| {
+            let out = ik.solve(twist, Some(&[0.0, 0.0, 0.0, off]));
+            out.wheels.iter().map(|t| t.speed).fold(f64::MIN, f64::max)
+        };
+        assert_eq!(speed_with(&mut ik, 0.9), 0.0);
+        assert_eq!(speed_with(&mut ik, ALIGN_GATE_RAD + 0.01), 0.0);
+        assert_relative_eq!(
+            speed_with(&mut ik, ALIGN_FULL_RAD - 0.01),
+            0.4,
+            epsilon = 1e-12
+        );
+        let mid = speed_with(&mut ik, 0.3);
+        assert!(mid > 0.0 && mid < 0.4, "{mid}");
     }
 
     #[test]

@@ -8,7 +8,10 @@ pub mod ik;
 
 pub use feedforward::{WheelFeedForward, wheel_feedforward};
 pub use fk::{FkOutput, ForwardKinematics, Odometry, WheelMeasurement, fk_svd_baseline};
-pub use ik::{CosineScaling, IkOutput, InverseKinematics, WheelTarget, ZERO_SPEED};
+pub use ik::{
+    ALIGN_FULL_RAD, ALIGN_GATE_RAD, CosineScaling, IkOutput, InverseKinematics, WheelTarget,
+    ZERO_SPEED,
+};
 
 #[cfg(test)]
 mod props;
