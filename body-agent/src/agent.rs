@@ -2,7 +2,8 @@
 //! and [`BodyCore`]:
 //! - wheel liveliness (subscriber with history) and info fetches (queries
 //!   with retries) become events through one bounded channel;
-//! - wheel states land in a latest-wins map drained every tick;
+//! - wheel states land in a latest-wins map, with their arrival times,
+//!   drained every tick and every 5 ms watchdog check;
 //! - `cmd_vel` is a latest-wins slot with a wake-up;
 //! - `cmd` queries wait in a small bounded queue; when it is full the
 //!   query is answered `busy` at once rather than blocking Zenoh;
@@ -71,6 +72,37 @@ pub const EVENT_QUEUE: usize = 1024;
 
 #[derive(Debug, Clone, Copy)]
 struct Clock(Instant);
+
+/// How often the watchdog looks for silent wheels between control ticks.
+const WATCHDOG_CHECK: Duration = Duration::from_millis(5);
+
+/// The latest state of each wheel process, with its arrival time (s on the
+/// agent's clock): the watchdog counts from when a state arrived, not from
+/// the tick that read it.
+type StateMap = HashMap<(WheelId, InstanceId), (WheelState, f64)>;
+
+/// Resolves at agent time `at` (s); never when `None`.
+async fn extra_tick(clock: &Clock, at: Option<f64>) {
+    match at {
+        Some(at) => {
+            let wait = (at - clock.now()).max(0.0);
+            tokio::time::sleep(Duration::from_secs_f64(wait)).await;
+        }
+        None => std::future::pending::<()>().await,
+    }
+}
+
+/// Hands the states that arrived since the last call to the core, each at
+/// its arrival time.
+fn drain_states(states: &Mutex<StateMap>, core: &mut BodyCore, actions: &mut Vec<BodyAction>) {
+    let drained: Vec<((WheelId, InstanceId), (WheelState, f64))> = states
+        .lock()
+        .map(|mut m| m.drain().collect())
+        .unwrap_or_default();
+    for ((wheel, _), (state, at)) in drained {
+        core.handle(at, BodyEvent::WheelState { wheel, state }, actions);
+    }
+}
 
 impl Clock {
     fn now(&self) -> f64 {
@@ -265,8 +297,9 @@ pub async fn run(
 
     // Wheel states: latest wins per wheel process (a refused duplicate id
     // must not overwrite the admitted wheel's state). Drained every tick.
-    let states: Arc<Mutex<HashMap<(WheelId, InstanceId), WheelState>>> = Arc::default();
+    let states: Arc<Mutex<StateMap>> = Arc::default();
     let sink = states.clone();
+    let arrival = Clock(clock.0);
     let _states = session
         .declare_subscriber(keys::wheel_state_all(&robot))
         .callback(move |sample| {
@@ -277,7 +310,7 @@ pub async fn run(
             match decode_sample::<WheelState>(&sample) {
                 Ok(s) => {
                     if let Ok(mut m) = sink.lock() {
-                        m.insert((wheel, s.instance), s);
+                        m.insert((wheel, s.instance), (s, arrival.now()));
                     }
                 }
                 Err(e) => tracing::debug!("bad state from {wheel}: {e:#}"),
@@ -375,20 +408,30 @@ pub async fn run(
     let mut tick =
         tokio::time::interval(Duration::from_secs_f64(config.core.tick_period.max(1e-3)));
     tick.set_missed_tick_behavior(MissedTickBehavior::Skip);
+    let mut watch = tokio::time::interval(WATCHDOG_CHECK);
+    watch.set_missed_tick_behavior(MissedTickBehavior::Skip);
     let mut status_tick = tokio::time::interval(config.status_period);
     status_tick.set_missed_tick_behavior(MissedTickBehavior::Skip);
     tokio::pin!(shutdown);
+    let mut published_revision = core.revision();
     loop {
         tokio::select! {
             _ = &mut shutdown => break,
             _ = tick.tick() => {
-                let now = clock.now();
-                let drained: Vec<((WheelId, InstanceId), WheelState)> =
-                    states.lock().map(|mut m| m.drain().collect()).unwrap_or_default();
-                for ((wheel, _), state) in drained {
-                    core.handle(now, BodyEvent::WheelState { wheel, state }, &mut actions);
-                }
-                core.handle(now, BodyEvent::Tick, &mut actions);
+                drain_states(&states, &mut core, &mut actions);
+                core.handle(clock.now(), BodyEvent::Tick, &mut actions);
+            }
+            _ = extra_tick(&clock, core.extra_tick_at()) => {
+                // A cmd_vel that came too soon after a tick: tick for it
+                // now that it is allowed.
+                drain_states(&states, &mut core, &mut actions);
+                core.handle(clock.now(), BodyEvent::Tick, &mut actions);
+            }
+            _ = watch.tick() => {
+                // The watchdog between ticks: a silent wheel is dropped
+                // within a few ms of its deadline, not at the next tick.
+                drain_states(&states, &mut core, &mut actions);
+                core.handle(clock.now(), BodyEvent::Watchdog, &mut actions);
             }
             _ = status_tick.tick() => {
                 let status = core.status(clock.now());
@@ -429,6 +472,15 @@ pub async fn run(
             }
         }
         perform(&session, &config, &mut actions, &mut setpoints, &ev_tx).await;
+        if core.revision() != published_revision {
+            // A join, a loss, a failure or a mode change: tell watchers now.
+            published_revision = core.revision();
+            let status = core.status(clock.now());
+            publish_status(&status_pub, &status).await;
+            if let Ok(mut g) = snapshot.lock() {
+                *g = status;
+            }
+        }
     }
     Ok(())
 }

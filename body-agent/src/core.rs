@@ -25,6 +25,12 @@ use crate::roster::{Refusal, Roster};
 /// How many fault-log entries the status keeps.
 pub const FAULT_LOG_LEN: usize = 32;
 
+/// A `cmd_vel` ticks the control at once (for teleop latency) unless the
+/// last such extra tick is more recent than this, s; then as soon as this
+/// much time has passed. At most 500 extra ticks a second however fast
+/// `cmd_vel` arrives; teleop at its usual 10–100 Hz always acts at once.
+pub const EXTRA_TICK_MIN_INTERVAL_S: f64 = 0.002;
+
 /// Tuning of one body agent. SI units.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BodyConfig {
@@ -102,6 +108,10 @@ pub enum BodyEvent {
     },
     /// A teleop twist on `cmd_vel`.
     CmdVel(DriveCommand),
+    /// Check for silent wheels now, between control ticks (the shell runs
+    /// this every few ms so a frozen wheel is dropped close to its
+    /// deadline).
+    Watchdog,
     /// The control period elapsed.
     Tick,
 }
@@ -156,6 +166,15 @@ pub struct BodyCore {
     pub(crate) goal_reached: bool,
     pub(crate) motion: Motion,
     pub(crate) odom: Odometry,
+    /// Bumped on every reconfiguration: the shell publishes the status at
+    /// once when it changes, so watchers see joins, losses and mode changes
+    /// without waiting for the next periodic status.
+    revision: u64,
+    /// A `cmd_vel` came too soon after a tick to tick at once: when the
+    /// shell should tick for it, s.
+    extra_tick_at: Option<f64>,
+    /// When the last extra tick for a `cmd_vel` ran, s.
+    last_extra_tick: Option<f64>,
     pub(crate) twist: Twist2,
     pub(crate) last_cmd: Twist2,
     pub(crate) last_tick: Option<f64>,
@@ -180,6 +199,9 @@ impl BodyCore {
             goal_reached: false,
             motion: Motion::Idle,
             odom: Odometry::default(),
+            revision: 0,
+            extra_tick_at: None,
+            last_extra_tick: None,
             twist: Twist2::ZERO,
             last_cmd: Twist2::ZERO,
             last_tick: None,
@@ -271,6 +293,22 @@ impl BodyCore {
                         twist: d.twist(),
                         at: now,
                     };
+                    // Teleop latency: act at once rather than at the next
+                    // periodic tick, but at most every
+                    // EXTRA_TICK_MIN_INTERVAL_S, so a flood of cmd_vel
+                    // cannot turn into a flood of setpoints.
+                    match self.last_extra_tick {
+                        Some(t) if now - t < EXTRA_TICK_MIN_INTERVAL_S => {
+                            // Too soon after the last extra tick: tick as
+                            // soon as allowed instead (the shell arms a
+                            // timer for it).
+                            self.extra_tick_at = Some(t + EXTRA_TICK_MIN_INTERVAL_S);
+                        }
+                        _ => {
+                            self.last_extra_tick = Some(now);
+                            self.tick(now, out);
+                        }
+                    }
                 } else {
                     out.push(BodyAction::Warn(
                         "cmd_vel refused: out of range or not finite".to_owned(),
@@ -278,6 +316,7 @@ impl BodyCore {
                 }
             }
             BodyEvent::Tick => self.tick(now, out),
+            BodyEvent::Watchdog => self.watchdog(now, out),
         }
     }
 
@@ -360,6 +399,7 @@ impl BodyCore {
 
     /// Rebuilds the model, the mode and the control core from the roster.
     pub fn reconfigure(&mut self, out: &mut Vec<BodyAction>, reason: &str) {
+        self.revision = self.revision.wrapping_add(1);
         let wheels = self.roster.model_wheels();
         let old_mode = self.mode;
         let old_n = self.model().map_or(0, RobotModel::len);
@@ -511,6 +551,9 @@ impl BodyCore {
             None => 0.0,
         };
         self.last_tick = Some(now);
+        if self.extra_tick_at.take().is_some() {
+            self.last_extra_tick = Some(now);
+        }
         self.watchdog(now, out);
         let wanted = self.wanted_twist(now, dt);
         let lifetime = self.cfg.setpoint_lifetime;
@@ -587,6 +630,18 @@ impl BodyCore {
         for (wheel, setpoint) in targets {
             out.push(BodyAction::Setpoint { wheel, setpoint });
         }
+    }
+
+    /// When the shell should run an extra tick for a `cmd_vel` that came
+    /// too soon after the last one, s (`None`: nothing pending). Ticking
+    /// (with [`BodyEvent::Tick`]) clears it.
+    pub fn extra_tick_at(&self) -> Option<f64> {
+        self.extra_tick_at
+    }
+
+    /// How many times the body has reconfigured (wraps).
+    pub fn revision(&self) -> u64 {
+        self.revision
     }
 
     /// Runs one control tick now, outside the period (after a command, so

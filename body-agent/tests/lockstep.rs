@@ -377,3 +377,53 @@ fn bad_commands_are_refused_and_change_nothing() {
     w.run_for(0.2);
     assert!(w.body.status(w.t).twist.vx > 0.15);
 }
+
+/// Regression: a `cmd_vel` waited for the next periodic tick (up to one
+/// control period, 20 ms) before any wheel heard of it. It now ticks at
+/// once, or as soon as 2 ms have passed since the last tick, never more
+/// often however fast `cmd_vel` comes.
+#[test]
+fn cmd_vel_acts_at_once_but_a_flood_does_not_flood_setpoints() {
+    let mut w = World::square();
+    let drive = |vx: f64| DriveCommand {
+        vx,
+        vy: 0.0,
+        wz: 0.0,
+        duration: None,
+    };
+    // Half a period after the last tick: setpoints go out at once.
+    w.t += 0.01;
+    let mut out = Vec::new();
+    w.body.handle(w.t, BodyEvent::CmdVel(drive(0.2)), &mut out);
+    let setpoints = |out: &[BodyAction]| {
+        out.iter()
+            .filter(|a| matches!(a, BodyAction::Setpoint { .. }))
+            .count()
+    };
+    assert_eq!(setpoints(&out), 4, "{out:?}");
+    // 1 ms later: accepted, but no extra tick yet: one is due 2 ms after
+    // the last.
+    out.clear();
+    w.body
+        .handle(w.t + 0.001, BodyEvent::CmdVel(drive(0.3)), &mut out);
+    assert_eq!(setpoints(&out), 0, "{out:?}");
+    let due = w.body.extra_tick_at().expect("an extra tick is due");
+    assert!((due - (w.t + 0.002)).abs() < 1e-12, "{due}");
+    w.body.handle(due, BodyEvent::Tick, &mut out);
+    assert_eq!(setpoints(&out), 4, "{out:?}");
+    assert_eq!(w.body.extra_tick_at(), None);
+    w.t = due;
+    // 2 ms after that tick: at once again.
+    out.clear();
+    w.body
+        .handle(w.t + 0.0021, BodyEvent::CmdVel(drive(0.4)), &mut out);
+    assert_eq!(setpoints(&out), 4, "{out:?}");
+    // Right after a periodic tick, teleop still acts at once: only extra
+    // ticks are rate-bound.
+    w.t += 0.1;
+    w.step();
+    out.clear();
+    w.body
+        .handle(w.t + 0.0001, BodyEvent::CmdVel(drive(0.2)), &mut out);
+    assert_eq!(setpoints(&out), 4, "{out:?}");
+}

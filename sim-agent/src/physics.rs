@@ -415,21 +415,34 @@ pub fn step(robot: &mut Robot, terrain: &Terrain, dt: f64) {
     let mut w = robot.omega;
     // 3. External forces: slope pull, then rolling resistance per wheel.
     v += g_plane_world * dt;
+    /// Per-step constants of one contact, precomputed so the solver's inner
+    /// loop has no division and no square root unless it clamps.
     struct Contact {
         k: usize,
         r: Vector2<f64>,
         along: Vector2<f64>,
         across: Vector2<f64>,
+        /// Rolling wheel (soft constraints, friction circle) or locked one
+        /// (rigid, anisotropic Coulomb ellipse).
+        drives: bool,
+        /// Locked wheel: inverse effective-mass matrix.
         kinv: Matrix2<f64>,
-        kl: f64,
-        kt: f64,
-        gamma: f64,
+        /// Rolling wheel: longitudinal compliance and 1 / (kl + γl).
         gamma_l: f64,
-        mu: f64,
-        drag_long: f64,
-        drag_lat: f64,
-        load: f64,
+        inv_l: f64,
+        /// Rolling wheel: lateral compliance and 1 / (kt + γ).
+        gamma: f64,
+        inv_t: f64,
+        /// Rolling wheel: drive impulse limit, and the friction circle's
+        /// radius and its square, N·s.
+        fmax: f64,
+        cap: f64,
+        cap2: f64,
+        /// Locked wheel: inverse semi-axes of the friction ellipse, 1/(N·s).
+        inv_al: f64,
+        inv_at: f64,
     }
+    let (inv_mass, inv_inertia) = (1.0 / mass, 1.0 / inertia);
     let mut contacts: Vec<Contact> = Vec::with_capacity(idx.len());
     for (j, &k) in idx.iter().enumerate() {
         let m = &mut robot.modules[k];
@@ -451,74 +464,77 @@ pub fn step(robot: &mut Robot, terrain: &Terrain, dt: f64) {
             let vl = vc.dot(&along);
             let rr = ground.rolling * m.load * (vl / vl.abs().max(0.01));
             let f = -along * rr;
-            v += f * (dt / mass);
-            w += (r.x * f.y - r.y * f.x) * dt / inertia;
+            v += f * (dt * inv_mass);
+            w += (r.x * f.y - r.y * f.x) * dt * inv_inertia;
+        }
+        if m.limits.passive {
+            continue;
         }
         let rp = Vector2::new(-r.y, r.x);
-        let kmat = Matrix2::identity() / mass + rp * rp.transpose() / inertia;
-        let kinv = kmat.try_inverse().unwrap_or_else(Matrix2::zeros);
-        // Per-step constants of the contact: effective masses along and
-        // across, and the lateral compliance γ = 1 / (c·dt), c the lateral
-        // damping the cornering stiffness gives at this speed.
+        let kmat = Matrix2::identity() * inv_mass + rp * rp.transpose() * inv_inertia;
+        let drives = m.drives();
+        // Effective masses along and across, and the compliances: lateral
+        // γ = 1 / (c·dt), c the damping the cornering stiffness gives at
+        // this speed; longitudinal from the slip damping.
         let kl = along.dot(&(kmat * along));
         let kt = across.dot(&(kmat * across));
         let damping = CORNERING_STIFFNESS * m.load / vc.norm().max(SLIP_SPEED_FLOOR);
         let gamma = 1.0 / (damping * dt).max(1e-12);
         let gamma_l = 1.0 / (LONGITUDINAL_DAMPING * m.load * dt).max(1e-12);
+        let cap = ground.mu * m.load * dt;
         contacts.push(Contact {
             k,
             r,
             along,
             across,
-            kinv,
-            kl,
-            kt,
-            gamma,
+            drives,
+            kinv: if drives {
+                Matrix2::zeros()
+            } else {
+                kmat.try_inverse().unwrap_or_else(Matrix2::zeros)
+            },
             gamma_l,
-            mu: ground.mu,
-            drag_long: ground.drag_long,
-            drag_lat: ground.drag_lat,
-            load: m.load,
+            inv_l: 1.0 / (kl + gamma_l),
+            gamma,
+            inv_t: 1.0 / (kt + gamma),
+            fmax: m.limits.max_drive_force * dt,
+            cap,
+            cap2: cap * cap,
+            inv_al: 1.0 / (ground.drag_long * m.load * dt).max(1e-12),
+            inv_at: 1.0 / (ground.drag_lat * m.load * dt).max(1e-12),
         });
     }
     // 4. Contact constraints, sequential impulses.
     for _ in 0..ITERATIONS {
         for c in &contacts {
             let m = &mut robot.modules[c.k];
-            if m.limits.passive {
-                continue;
-            }
             let vc = v + Vector2::new(-w * c.r.y, w * c.r.x);
             let old = m.impulse;
-            let mut acc = if m.drives() {
+            let acc = if c.drives {
                 // Along and across: soft, the tyre's slip stiffnesses.
-                let dl = (m.rim_speed - vc.dot(&c.along) - c.gamma_l * old.x) / (c.kl + c.gamma_l);
-                let dlat = -(vc.dot(&c.across) + c.gamma * old.y) / (c.kt + c.gamma);
-                old + Vector2::new(dl, dlat)
+                let dl = (m.rim_speed - vc.dot(&c.along) - c.gamma_l * old.x) * c.inv_l;
+                let dlat = -(vc.dot(&c.across) + c.gamma * old.y) * c.inv_t;
+                let mut acc = old + Vector2::new(dl, dlat);
+                acc.x = acc.x.clamp(-c.fmax, c.fmax);
+                let n2 = acc.norm_squared();
+                if n2 > c.cap2 {
+                    acc *= c.cap / n2.sqrt();
+                }
+                acc
             } else {
                 let p_world = c.kinv * (-vc);
-                old + Vector2::new(p_world.dot(&c.along), p_world.dot(&c.across))
-            };
-            if m.drives() {
-                let fmax = m.limits.max_drive_force * dt;
-                acc.x = acc.x.clamp(-fmax, fmax);
-                let cap = c.mu * c.load * dt;
-                let n = acc.norm();
-                if n > cap {
-                    acc *= cap / n;
-                }
-            } else {
-                let (al, at) = (c.drag_long * c.load * dt, c.drag_lat * c.load * dt);
-                let e = (acc.x / al.max(1e-12)).powi(2) + (acc.y / at.max(1e-12)).powi(2);
+                let mut acc = old + Vector2::new(p_world.dot(&c.along), p_world.dot(&c.across));
+                let e = (acc.x * c.inv_al).powi(2) + (acc.y * c.inv_at).powi(2);
                 if e > 1.0 {
                     acc /= e.sqrt();
                 }
-            }
+                acc
+            };
             m.impulse = acc;
             let d = acc - old;
             let p = c.along * d.x + c.across * d.y;
-            v += p / mass;
-            w += (c.r.x * p.y - c.r.y * p.x) / inertia;
+            v += p * inv_mass;
+            w += (c.r.x * p.y - c.r.y * p.x) * inv_inertia;
         }
     }
     for c in &contacts {

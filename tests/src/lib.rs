@@ -8,12 +8,14 @@
 //! - [`repo_root`] and [`robot_file`]: the shipped example files;
 //! - [`ChildGuard`]: a child process killed, by pid, when the guard drops,
 //!   so a failing test never leaves a process behind;
+//! - [`bench`]: the `newheel-bench` benchmarks (binary in `src/bin`);
 //! - [`net`]: a per-test listening hub on `tcp/127.0.0.1:0`, agents in
 //!   process or as child processes, status and command helpers.
 
 // Test support: a panic is how a test reports a broken harness.
 #![allow(clippy::expect_used, clippy::unwrap_used)]
 
+pub mod bench;
 pub mod net;
 
 use std::path::PathBuf;
@@ -36,18 +38,21 @@ pub fn robot_file(name: &str) -> PathBuf {
 }
 
 /// The path of workspace binary `name`, next to the running test's
-/// `deps/` folder.
+/// `deps/` folder (or next to the running binary).
 ///
 /// # Panics
 /// If the binary has not been built: run the tests with
 /// `cargo test --release --workspace`.
 pub fn bin(name: &str) -> PathBuf {
     let exe = std::env::current_exe().expect("test executable path");
-    let dir = exe
-        .parent()
-        .and_then(|deps| deps.parent())
-        .expect("target/<profile>/deps");
-    let path = dir.join(name);
+    let here = exe.parent().expect("the executable's folder");
+    // A test runs from target/<profile>/deps; a binary of this crate (the
+    // bench) from target/<profile> itself.
+    let path = if here.ends_with("deps") {
+        here.parent().unwrap_or(here).join(name)
+    } else {
+        here.join(name)
+    };
     assert!(
         path.exists(),
         "{} is not built; run the tests with `cargo test --release --workspace`",

@@ -40,7 +40,7 @@ pub async fn within<T>(what: &str, f: impl IntoFuture<Output = T>) -> T {
 /// The test's own Zenoh router, listening on loopback port 0. Agents and
 /// the CLI connect to it as they would to `zenohd` on a real deployment;
 /// it routes between them while gossip lets the peers mesh directly.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub struct Hub {
     /// Its session (tests use it as "a plain Zenoh peer").
     pub session: Session,
@@ -166,10 +166,12 @@ pub async fn spawn_wheel(hub: &Hub, id: &str, robot: &str, mount: (f64, f64, f64
 
 /// Starts a body agent for `robot`.
 pub async fn spawn_body(hub: &Hub, robot: &str) -> Agent {
-    let cfg = BodyAgentConfig::new(
-        BodyConfig::new(RobotId::new(robot).expect("robot id")),
-        random_instance(),
-    );
+    spawn_body_with(hub, BodyConfig::new(RobotId::new(robot).expect("robot id"))).await
+}
+
+/// Starts a body agent tuned by `body`.
+pub async fn spawn_body_with(hub: &Hub, body: BodyConfig) -> Agent {
+    let cfg = BodyAgentConfig::new(body, random_instance());
     spawn(hub, move |session, rx| async move {
         newheel_body_agent::run(cfg, session, async {
             let _ = rx.await;

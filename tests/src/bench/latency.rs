@@ -1,0 +1,292 @@
+//! Command latency: an external peer puts a `cmd_vel` twist; the time until
+//! every wheel agent of a 4-wheel robot has applied a setpoint carrying it
+//! (each wheel publishes its state, echoing the setpoint's sequence number,
+//! the moment it applies one). Three hops: peer → body agent → wheel agent
+//! → peer.
+//!
+//! Beside it, in the same run and the same process layout (every agent a
+//! separate Zenoh session meshed on loopback through one router), a raw
+//! Zenoh relay chain with the same hops: the peer puts a sequence number,
+//! one relay fans it out to four keys, four relays echo it back. Commands
+//! to the two alternate, so drift on this shared machine hits both alike.
+//!
+//! The body is tuned without acceleration limits so the first setpoint
+//! after a command carries the commanded speed exactly, which identifies
+//! it.
+
+use std::collections::HashMap;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use newheel_body_agent::BodyConfig;
+use newheel_edge::net::{decode_sample, encode_payload};
+use newheel_schemas::{DriveCommand, RobotId, WheelSetpoint, WheelState, WireFormat, keys};
+use zenoh::Session;
+use zenoh::handlers::FifoChannel;
+use zenoh::qos::{CongestionControl, Priority};
+
+use super::{Figure, Goal, Size, progress, quantile};
+use crate::net::{Agent, Hub, spawn_body_with, spawn_wheel};
+
+const ROBOT: &str = "lat";
+const MOUNTS: [(f64, f64); 4] = [(0.3, 0.3), (-0.3, 0.3), (-0.3, -0.3), (0.3, -0.3)];
+/// Longest wait for one command, s.
+const PER_COMMAND: Duration = Duration::from_secs(2);
+
+enum Seen {
+    Setpoint { wheel: String, seq: u64, speed: f64 },
+    State { wheel: String, setpoint_seq: u64 },
+}
+
+fn wheel_of(key: &str) -> String {
+    // newheel/<robot>/wheel/<wheel>/<leaf>
+    key.split('/').nth(3).unwrap_or_default().to_owned()
+}
+
+struct Robot {
+    _agents: Vec<Agent>,
+    setpoints:
+        zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+    states: zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+    robot: RobotId,
+}
+
+async fn start_robot(hub: &Hub, probe: &Session) -> Result<Robot> {
+    let robot = RobotId::new(ROBOT)?;
+    let mut body = BodyConfig::new(robot.clone());
+    body.max_accel = 1e9;
+    body.max_yaw_accel = 1e9;
+    body.cmd_vel_timeout = 1e6;
+    let mut agents = vec![spawn_body_with(hub, body).await];
+    for (k, (x, y)) in MOUNTS.iter().enumerate() {
+        agents.push(spawn_wheel(hub, &format!("w{}", k + 1), ROBOT, (*x, *y, 0.0)).await);
+    }
+    let setpoints = probe
+        .declare_subscriber(format!("newheel/{robot}/wheel/*/setpoint"))
+        .with(FifoChannel::new(16_384))
+        .await
+        .map_err(anyhow::Error::from_boxed)?;
+    let states = probe
+        .declare_subscriber(keys::wheel_state_all(&robot))
+        .with(FifoChannel::new(16_384))
+        .await
+        .map_err(anyhow::Error::from_boxed)?;
+    Ok(Robot {
+        _agents: agents,
+        setpoints,
+        states,
+        robot,
+    })
+}
+
+async fn next_seen(r: &Robot) -> Option<Seen> {
+    tokio::select! {
+        s = r.setpoints.recv_async() => {
+            let s = s.ok()?;
+            let sp: WheelSetpoint = decode_sample(&s).ok()?;
+            Some(Seen::Setpoint { wheel: wheel_of(s.key_expr().as_str()), seq: sp.seq, speed: sp.speed })
+        }
+        s = r.states.recv_async() => {
+            let s = s.ok()?;
+            let st: WheelState = decode_sample(&s).ok()?;
+            Some(Seen::State { wheel: wheel_of(s.key_expr().as_str()), setpoint_seq: st.setpoint_seq })
+        }
+    }
+}
+
+/// One command through the agents; the latency, ms.
+async fn agents_once(probe: &Session, r: &Robot, speed: f64) -> Result<f64> {
+    // Drain what is queued (periodic setpoints and states).
+    while r.setpoints.try_recv().ok().flatten().is_some() {}
+    let mut applied_seq: HashMap<String, u64> = HashMap::new();
+    while let Ok(Some(s)) = r.states.try_recv() {
+        if let Ok(st) = decode_sample::<WheelState>(&s) {
+            applied_seq.insert(wheel_of(s.key_expr().as_str()), st.setpoint_seq);
+        }
+    }
+    let cmd = DriveCommand {
+        vx: speed,
+        vy: 0.0,
+        wz: 0.0,
+        duration: None,
+    };
+    let (payload, encoding) = encode_payload(&cmd, WireFormat::Postcard)?;
+    let t0 = Instant::now();
+    probe
+        .put(keys::cmd_vel(&r.robot), payload)
+        .encoding(encoding)
+        .priority(Priority::RealTime)
+        .express(true)
+        .await
+        .map_err(anyhow::Error::from_boxed)?;
+    let mut target: HashMap<String, u64> = HashMap::new();
+    let deadline = t0 + PER_COMMAND;
+    loop {
+        let done = MOUNTS.len() == target.len()
+            && target
+                .iter()
+                .all(|(w, seq)| applied_seq.get(w).is_some_and(|a| a >= seq));
+        if done {
+            return Ok(t0.elapsed().as_secs_f64() * 1e3);
+        }
+        let left = deadline.saturating_duration_since(Instant::now());
+        match tokio::time::timeout(left, next_seen(r)).await {
+            Err(_) => bail!("a command was not applied by every wheel within {PER_COMMAND:?}"),
+            Ok(None) => {}
+            Ok(Some(Seen::Setpoint {
+                wheel,
+                seq,
+                speed: v,
+            })) => {
+                if (v - speed).abs() < 1e-9 {
+                    target.entry(wheel).or_insert(seq);
+                }
+            }
+            Ok(Some(Seen::State {
+                wheel,
+                setpoint_seq,
+            })) => {
+                let e = applied_seq.entry(wheel).or_insert(0);
+                *e = (*e).max(setpoint_seq);
+            }
+        }
+    }
+}
+
+/// The raw relay chain: `_relays` keep the relay tasks' sessions alive.
+struct Chain {
+    _relays: Vec<tokio::task::JoinHandle<()>>,
+    back: zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+}
+
+async fn relay(
+    session: Session,
+    from: String,
+    to: Vec<String>,
+) -> Result<tokio::task::JoinHandle<()>> {
+    let sub = session
+        .declare_subscriber(from)
+        .with(FifoChannel::new(1024))
+        .await
+        .map_err(anyhow::Error::from_boxed)?;
+    Ok(tokio::spawn(async move {
+        while let Ok(s) = sub.recv_async().await {
+            let bytes = s.payload().to_bytes().to_vec();
+            for k in &to {
+                let _ = session
+                    .put(k, bytes.clone())
+                    .priority(Priority::RealTime)
+                    .express(true)
+                    .congestion_control(CongestionControl::Drop)
+                    .await;
+            }
+        }
+    }))
+}
+
+async fn start_chain(hub: &Hub, probe: &Session) -> Result<Chain> {
+    let fan: Vec<String> = (1..=4).map(|k| format!("bench/chain/sp/w{k}")).collect();
+    let mut relays = vec![relay(hub.peer().await, "bench/chain/in".into(), fan.clone()).await?];
+    for (k, from) in fan.iter().enumerate() {
+        relays.push(
+            relay(
+                hub.peer().await,
+                from.clone(),
+                vec![format!("bench/chain/st/w{}", k + 1)],
+            )
+            .await?,
+        );
+    }
+    let back = probe
+        .declare_subscriber("bench/chain/st/*")
+        .with(FifoChannel::new(1024))
+        .await
+        .map_err(anyhow::Error::from_boxed)?;
+    Ok(Chain {
+        _relays: relays,
+        back,
+    })
+}
+
+async fn chain_once(probe: &Session, c: &Chain, seq: u64) -> Result<f64> {
+    while c.back.try_recv().ok().flatten().is_some() {}
+    // About a setpoint's size on the wire.
+    let mut payload = seq.to_le_bytes().to_vec();
+    payload.resize(64, 0);
+    let t0 = Instant::now();
+    probe
+        .put("bench/chain/in", payload)
+        .priority(Priority::RealTime)
+        .express(true)
+        .await
+        .map_err(anyhow::Error::from_boxed)?;
+    let mut got = std::collections::HashSet::new();
+    let deadline = t0 + PER_COMMAND;
+    while got.len() < 4 {
+        let left = deadline.saturating_duration_since(Instant::now());
+        let s = tokio::time::timeout(left, c.back.recv_async())
+            .await
+            .context("the relay chain lost a message")?
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        let b = s.payload().to_bytes();
+        if b.len() >= 8 && u64::from_le_bytes(b[..8].try_into().unwrap_or_default()) == seq {
+            got.insert(s.key_expr().as_str().to_owned());
+        }
+    }
+    Ok(t0.elapsed().as_secs_f64() * 1e3)
+}
+
+/// Runs the benchmark.
+pub async fn run(size: Size) -> Result<Vec<Figure>> {
+    let n = size.pick(400, 2000);
+    let hub = Hub::start().await;
+    let probe = hub.peer().await;
+    let robot = start_robot(&hub, &probe).await?;
+    let chain = start_chain(&hub, &probe).await?;
+    // Discovery: wait until a command goes through at all.
+    let warm = Instant::now();
+    loop {
+        if agents_once(&probe, &robot, 0.05).await.is_ok() {
+            break;
+        }
+        if warm.elapsed() > Duration::from_secs(15) {
+            bail!("the robot never applied a command");
+        }
+    }
+    for k in 0..50u64 {
+        chain_once(&probe, &chain, 1_000_000 + k).await?;
+    }
+    progress(
+        "latency",
+        &format!("{n} commands each through the agents and the raw chain"),
+    );
+    let mut ours = Vec::with_capacity(n);
+    let mut raw = Vec::with_capacity(n);
+    for i in 0..n {
+        let speed = 0.1 + 0.001 * (i % 200) as f64;
+        ours.push(agents_once(&probe, &robot, speed).await?);
+        raw.push(chain_once(&probe, &chain, i as u64).await?);
+        // A pause off the control grid, so commands land at every phase
+        // of the body's 20 ms tick.
+        tokio::time::sleep(Duration::from_micros(300 + (i as u64 * 7919) % 3000)).await;
+        if (i + 1) % 500 == 0 {
+            progress("latency", &format!("{} / {n}", i + 1));
+        }
+    }
+    let mut out = Vec::new();
+    for (metric, q, goal) in [
+        ("p50_ms", 0.5, Goal::RatioAtMost(1.2)),
+        ("p99_ms", 0.99, Goal::RatioAtMost(1.5)),
+        ("max_ms", 1.0, Goal::None),
+    ] {
+        out.push(Figure::with_baseline(
+            "latency",
+            metric,
+            quantile(&ours, q),
+            "ms",
+            Some(quantile(&raw, q)),
+            goal,
+        ));
+    }
+    Ok(out)
+}

@@ -1,0 +1,136 @@
+//! Simulator speed: the real-time factor of fast lockstep mode (the agents'
+//! very cores and the physics in one process) for 1, 10 and 50 four-wheel
+//! robots driving to a goal. Beside it, the same world with the physics
+//! alone (no agents), the floor the cores add to.
+
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use newheel_body_agent::BodyConfig;
+use newheel_edge::description::RobotDescription;
+use newheel_schemas::{Command, GotoCommand, Pose2};
+use newheel_sim_agent::fast::FastSim;
+use newheel_sim_agent::physics;
+use newheel_sim_agent::terrain::Terrain;
+
+use super::{Figure, Goal, Size, median, progress};
+
+/// Simulated seconds per timed run.
+const SIM_SECS: f64 = 10.0;
+
+fn world(n: usize) -> Result<FastSim> {
+    let path = crate::robot_file("square4");
+    let model = RobotDescription::load_model(&path)
+        .with_context(|| format!("loading {}", path.display()))?;
+    let mut sim = FastSim::new(Terrain::default(), 1e-3);
+    for k in 0..n {
+        // Robots 3 m apart on a grid: they never meet.
+        let start = Pose2 {
+            x: 3.0 * (k % 10) as f64,
+            y: 3.0 * (k / 10) as f64,
+            theta: 0.0,
+        };
+        let body = BodyConfig::new(model.id().clone());
+        let r = sim.add_robot(&model, start, body);
+        let _ = r;
+    }
+    sim.run_for(0.2);
+    for r in 0..n {
+        let p = sim.robots[r].physics.pose;
+        sim.command(
+            r,
+            Command::Goto(GotoCommand {
+                x: p.x + 5.0,
+                y: p.y + 5.0,
+                theta: 3.14,
+            }),
+        );
+    }
+    Ok(sim)
+}
+
+/// Time this thread has spent on a CPU, s (`/proc/thread-self/schedstat`,
+/// ns resolution): what a run costs, whoever else shares the machine.
+pub fn thread_cpu_s() -> f64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| {
+            s.split_whitespace()
+                .next()
+                .and_then(|v| v.parse::<f64>().ok())
+        })
+        .map_or(f64::NAN, |ns| ns * 1e-9)
+}
+
+/// Real-time factors of one timed run: (wall clock, on-CPU time).
+fn time_agents(n: usize) -> Result<(f64, f64)> {
+    let mut sim = world(n)?;
+    let (t0, c0) = (Instant::now(), thread_cpu_s());
+    sim.run_for(SIM_SECS);
+    Ok((
+        SIM_SECS / t0.elapsed().as_secs_f64(),
+        SIM_SECS / (thread_cpu_s() - c0),
+    ))
+}
+
+fn time_physics(n: usize) -> Result<f64> {
+    let mut sim = world(n)?;
+    for sr in &mut sim.robots {
+        for m in &mut sr.physics.modules {
+            m.cmd.drive_speed = 0.4;
+        }
+    }
+    let steps = (SIM_SECS / sim.dt).round() as usize;
+    let c0 = thread_cpu_s();
+    for _ in 0..steps {
+        for sr in &mut sim.robots {
+            physics::step(&mut sr.physics, &sim.terrain, sim.dt);
+        }
+    }
+    Ok(SIM_SECS / (thread_cpu_s() - c0))
+}
+
+/// Runs the benchmark.
+pub fn run(size: Size) -> Result<Vec<Figure>> {
+    let mut out = Vec::new();
+    for n in [1usize, 10, 50] {
+        let reps = size.pick(if n == 50 { 1 } else { 3 }, if n == 50 { 3 } else { 7 });
+        progress(
+            "sim",
+            &format!("{n} robot(s), {reps} run(s) of {SIM_SECS} s simulated"),
+        );
+        let mut wall = Vec::new();
+        let mut cpu = Vec::new();
+        let mut phys = Vec::new();
+        for _ in 0..reps {
+            let (w, c) = time_agents(n)?;
+            wall.push(w);
+            cpu.push(c);
+            phys.push(time_physics(n)?);
+        }
+        let goal = |g: f64| if n == 1 { Goal::AtLeast(g) } else { Goal::None };
+        // On-CPU real-time factor: the run's own CPU time, so it holds
+        // still when others load the machine; the goal is judged on it.
+        // The baseline is the physics alone (same on-CPU measure): `ratio`
+        // is the share of the physics-only speed left with the agents'
+        // cores in the loop.
+        let mut f = Figure::with_baseline(
+            "sim",
+            &format!("rtf_cpu_{n}_robots"),
+            median(&cpu),
+            "x real time",
+            Some(median(&phys)),
+            goal(1000.0),
+        );
+        f.goal = f.goal.map(|g| format!("{g} (median of {reps})"));
+        out.push(f);
+        out.push(Figure::new(
+            "sim",
+            &format!("rtf_wall_{n}_robots"),
+            median(&wall),
+            "x real time",
+            Goal::None,
+        ));
+    }
+    Ok(out)
+}
