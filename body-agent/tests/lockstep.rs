@@ -377,3 +377,110 @@ fn bad_commands_are_refused_and_change_nothing() {
     w.run_for(0.2);
     assert!(w.body.status(w.t).twist.vx > 0.15);
 }
+
+/// The boundary cases `bad_commands_are_refused_and_change_nothing` does not
+/// cover: yaw rate and duration bounds, infinities, a pose or goal out of
+/// range, unknown wheels for repair and eject, and the `cmd_vel` stream
+/// (no reply there: a logged refusal, and the accepted twist stays).
+#[test]
+fn more_out_of_range_inputs_are_refused_and_change_nothing() {
+    let mut w = World::square();
+    let d = |vx: f64, vy: f64, wz: f64, duration: Option<f64>| DriveCommand {
+        vx,
+        vy,
+        wz,
+        duration,
+    };
+    w.command(Command::Drive(d(0.2, 0.0, 0.0, None)));
+    w.run_for(0.2);
+    let before = w.body.status(w.t);
+    let bad = [
+        (
+            Command::Drive(d(0.0, f64::NEG_INFINITY, 0.0, None)),
+            ErrorCode::OutOfRange,
+        ),
+        (
+            Command::Drive(d(0.0, 0.0, 1e3, None)),
+            ErrorCode::OutOfRange,
+        ),
+        (
+            Command::Drive(d(0.0, 0.0, f64::NAN, None)),
+            ErrorCode::OutOfRange,
+        ),
+        (
+            Command::Drive(d(0.1, 0.0, 0.0, Some(-1.0))),
+            ErrorCode::OutOfRange,
+        ),
+        (
+            Command::Drive(d(0.1, 0.0, 0.0, Some(0.0))),
+            ErrorCode::OutOfRange,
+        ),
+        (
+            Command::Drive(d(0.1, 0.0, 0.0, Some(f64::INFINITY))),
+            ErrorCode::OutOfRange,
+        ),
+        (
+            Command::Drive(d(0.1, 0.0, 0.0, Some(1e9))),
+            ErrorCode::OutOfRange,
+        ),
+        (goto(0.0, f64::NAN, 0.0), ErrorCode::OutOfRange),
+        (goto(1e9, 0.0, 0.0), ErrorCode::OutOfRange),
+        (
+            Command::SetPose(newheel_schemas::Pose2 {
+                x: 0.0,
+                y: 0.0,
+                theta: f64::NAN,
+            }),
+            ErrorCode::OutOfRange,
+        ),
+        (
+            Command::Repair(WheelCommand {
+                wheel: wheel("w42"),
+            }),
+            ErrorCode::UnknownWheel,
+        ),
+        (
+            Command::Eject(WheelCommand {
+                wheel: wheel("w42"),
+            }),
+            ErrorCode::UnknownWheel,
+        ),
+    ];
+    for (cmd, code) in bad {
+        let r = w.command(cmd.clone());
+        assert!(
+            matches!(&r, CommandReply::Error { code: c, .. } if *c == code),
+            "{cmd:?} -> {r:?}"
+        );
+    }
+    // An unknown wheel's refusal names the wheels there are.
+    let r = w.command(Command::Eject(WheelCommand {
+        wheel: wheel("w42"),
+    }));
+    assert!(
+        matches!(&r, CommandReply::Error { reason, .. } if reason.contains("w1")),
+        "{r:?}"
+    );
+    // Bad cmd_vel twists: each logs a refusal, none replaces the twist.
+    for bad in [
+        d(f64::NAN, 0.0, 0.0, None),
+        d(f64::INFINITY, 0.0, 0.0, None),
+        d(50.0, 0.0, 0.0, None),
+        d(0.0, 0.0, -1e3, None),
+    ] {
+        let mut out = Vec::new();
+        w.body.handle(w.t, BodyEvent::CmdVel(bad), &mut out);
+        assert!(
+            out.iter()
+                .any(|a| matches!(a, BodyAction::Warn(m) if m.contains("cmd_vel refused"))),
+            "{bad:?} -> {out:?}"
+        );
+    }
+    w.run_for(0.2);
+    let after = w.body.status(w.t);
+    assert_eq!(after.mode, before.mode);
+    assert_eq!(after.ejected, before.ejected);
+    assert_eq!(w.wheels_in_model().len(), 4);
+    assert!(after.pose.x > before.pose.x, "still driving forward");
+    assert!((after.twist.vx - 0.2).abs() < 0.05, "{:?}", after.twist);
+}
