@@ -122,11 +122,10 @@ impl Drop for Agent {
     }
 }
 
-async fn spawn<F>(hub: &Hub, f: impl FnOnce(Session, oneshot::Receiver<()>) -> F) -> Agent
+fn spawn_on<F>(session: Session, f: impl FnOnce(Session, oneshot::Receiver<()>) -> F) -> Agent
 where
     F: Future<Output = anyhow::Result<()>> + Send + 'static,
 {
-    let session = hub.peer().await;
     let (tx, rx) = oneshot::channel();
     let task = tokio::spawn(f(session.clone(), rx));
     Agent {
@@ -139,6 +138,11 @@ where
 /// Starts a wheel agent with ideal hardware plugged into `robot` at
 /// `mount`.
 pub async fn spawn_wheel(hub: &Hub, id: &str, robot: &str, mount: (f64, f64, f64)) -> Agent {
+    spawn_wheel_on(hub.peer().await, id, robot, mount)
+}
+
+/// Starts a wheel agent like [`spawn_wheel`] on a session of the caller's.
+pub fn spawn_wheel_on(session: Session, id: &str, robot: &str, mount: (f64, f64, f64)) -> Agent {
     let cfg = WheelAgentConfig {
         core: WheelCoreConfig::new(
             WheelId::new(id).expect("wheel id"),
@@ -155,28 +159,31 @@ pub async fn spawn_wheel(hub: &Hub, id: &str, robot: &str, mount: (f64, f64, f64
             },
         }),
     };
-    spawn(hub, move |session, rx| async move {
+    spawn_on(session, move |session, rx| async move {
         newheel_wheel_agent::run(cfg, session, async {
             let _ = rx.await;
         })
         .await
     })
-    .await
 }
 
 /// Starts a body agent for `robot`.
 pub async fn spawn_body(hub: &Hub, robot: &str) -> Agent {
+    spawn_body_on(hub.peer().await, robot)
+}
+
+/// Starts a body agent like [`spawn_body`] on a session of the caller's.
+pub fn spawn_body_on(session: Session, robot: &str) -> Agent {
     let cfg = BodyAgentConfig::new(
         BodyConfig::new(RobotId::new(robot).expect("robot id")),
         random_instance(),
     );
-    spawn(hub, move |session, rx| async move {
+    spawn_on(session, move |session, rx| async move {
         newheel_body_agent::run(cfg, session, async {
             let _ = rx.await;
         })
         .await
     })
-    .await
 }
 
 /// Starts a wheel agent as a child process (killed when the guard drops).
