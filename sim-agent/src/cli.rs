@@ -55,9 +55,14 @@ pub struct ServeArgs {
     /// Ground preset: concrete, gravel, regolith or sand.
     #[arg(long, value_parser = parse_preset, default_value = "concrete")]
     pub terrain: Preset,
-    /// Where the simulator's router listens.
+    /// Where the simulator's router listens (without `--config`).
     #[arg(long, default_value = "tcp/127.0.0.1:7447")]
     pub listen: String,
+    /// A Zenoh configuration file (JSON5) instead of the loopback router,
+    /// e.g. config/zenoh/client.json5 to serve as a client of a secured
+    /// router (see SECURITY.md); `--listen` is then ignored.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
 }
 
 /// `sim-agent demo`.
@@ -279,11 +284,23 @@ fn serve(args: &ServeArgs) -> Result<ExitCode> {
         .build()
         .context("starting the async runtime")?;
     rt.block_on(async {
-        let mut zargs = newheel_edge::net::ZenohArgs::loopback_test(false, vec![]);
-        zargs.mode = Some(newheel_edge::net::Mode::Router);
-        zargs.listen = vec![args.listen.clone()];
+        let zargs = match &args.config {
+            Some(file) => newheel_edge::net::ZenohArgs {
+                config: Some(file.clone()),
+                ..Default::default()
+            },
+            None => {
+                let mut z = newheel_edge::net::ZenohArgs::loopback_test(false, vec![]);
+                z.mode = Some(newheel_edge::net::Mode::Router);
+                z.listen = vec![args.listen.clone()];
+                z
+            }
+        };
         let session = newheel_edge::net::open_session(&zargs).await?;
-        eprintln!("simulator serving on {} (Ctrl-C to stop)", args.listen);
+        match &args.config {
+            Some(file) => eprintln!("simulator serving with {} (Ctrl-C to stop)", file.display()),
+            None => eprintln!("simulator serving on {} (Ctrl-C to stop)", args.listen),
+        }
         let shutdown = async {
             let _ = tokio::signal::ctrl_c().await;
         };
