@@ -143,7 +143,10 @@ impl ForwardKinematics {
             }
             let px = xi.x - xi.z * y;
             let py = xi.y + xi.z * x;
-            out.residuals[i] = (meas.speed * c - px).hypot(meas.speed * s - py);
+            // sqrt of squares, not `hypot`: speeds are a few m/s, far from
+            // overflow, and glibc's careful hypot was 6 % of a tick.
+            let (ex, ey) = (meas.speed * c - px, meas.speed * s - py);
+            out.residuals[i] = (ex * ex + ey * ey).sqrt();
         }
     }
 
