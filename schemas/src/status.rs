@@ -8,6 +8,17 @@ use crate::geometry::{Mount, Pose2, Twist2, Vec2};
 use crate::ids::{RobotId, WheelId};
 use crate::wheel::FailureKind;
 
+/// Reads an `f64` that may be NaN: JSON has no NaN and serde_json writes
+/// it as `null`, so in human-readable formats `null` reads back as NaN;
+/// binary formats (postcard) carry NaN as it is.
+fn nan_or_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    if d.is_human_readable() {
+        Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+    } else {
+        f64::deserialize(d)
+    }
+}
+
 /// One wheel as the body sees it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct WheelStatus {
@@ -21,11 +32,15 @@ pub struct WheelStatus {
     pub steer_failed: bool,
     /// Its drive motor has failed.
     pub drive_failed: bool,
-    /// Measured heading, body frame, rad.
+    /// Measured heading, body frame, rad; NaN until the wheel is heard from
+    /// (JSON: `null`).
+    #[serde(deserialize_with = "nan_or_null")]
     pub heading: f64,
     /// Measured signed rim speed, m/s.
     pub speed: f64,
-    /// Commanded heading, body frame, rad.
+    /// Commanded heading, body frame, rad; NaN while the wheel is not in
+    /// the model (JSON: `null`).
+    #[serde(deserialize_with = "nan_or_null")]
     pub target_heading: f64,
     /// Commanded signed rim speed, m/s.
     pub target_speed: f64,
@@ -83,4 +98,38 @@ pub struct RobotStatus {
     pub ejected: Vec<WheelId>,
     /// Recent faults and what was done about them, oldest first.
     pub faults: Vec<Fault>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::codec::{WireFormat, decode, encode};
+
+    /// Regression: a status taken before a wheel was heard from has a NaN
+    /// heading; JSON wrote it as `null` and then refused to read it back
+    /// (`newheel urdf ROBOT` failed right after a join).
+    #[test]
+    fn nan_headings_survive_json_and_postcard() {
+        let w = WheelStatus {
+            id: WheelId::new("w1").unwrap(),
+            online: true,
+            mount: Mount::default(),
+            steer_failed: false,
+            drive_failed: false,
+            heading: f64::NAN,
+            speed: 0.0,
+            target_heading: f64::NAN,
+            target_speed: 0.0,
+            residual: 0.0,
+        };
+        for format in [WireFormat::Json, WireFormat::Postcard] {
+            let bytes = encode(&w, format).unwrap();
+            let back: WheelStatus = decode(&bytes, format).unwrap();
+            assert!(
+                back.heading.is_nan() && back.target_heading.is_nan(),
+                "{format:?}"
+            );
+            assert_eq!(back.id, w.id);
+        }
+    }
 }
