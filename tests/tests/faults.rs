@@ -1,0 +1,563 @@
+//! Faults, with real processes (issue 6): a wheel agent killed, the body
+//! agent killed and restarted, the router restarted under client-mode
+//! agents, a wheel frozen and thawed.
+//!
+//! Every agent is a child process of the test (a [`ChildGuard`] kills it
+//! if the test fails); faults are injected with `kill -KILL`, `-STOP` and
+//! `-CONT` on its pid. Every listener and connection is on 127.0.0.1 and
+//! multicast scouting stays off. The times measured are printed on stderr
+//! (`cargo test --release -p newheel-tests --test faults -- --nocapture`).
+//!
+//! Set `NEWHEEL_TEST_LOGS=1` to see the agents' logs.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::PathBuf;
+use std::process::{Command as Process, Stdio};
+use std::time::{Duration, Instant};
+
+use newheel_edge::net::{Mode, ZenohArgs, decode_sample, open_session};
+use newheel_schemas::{
+    Command, CommandReply, DriveCommand, GotoCommand, RobotId, RobotStatus, WheelLimits,
+    WheelState, WireFormat, keys,
+};
+use newheel_tests::net::{Hub, STEP, command, online, status, within};
+use newheel_tests::{ChildGuard, bin};
+use newheel_wheel_agent::core::DEFAULT_STATE_PERIOD;
+use zenoh::Session;
+use zenoh::handlers::{FifoChannel, FifoChannelHandler};
+use zenoh::pubsub::Subscriber;
+use zenoh::sample::Sample;
+
+const SQUARE: [(&str, (f64, f64, f64)); 4] = [
+    ("w1", (0.3, 0.3, 0.0)),
+    ("w2", (-0.3, 0.3, 0.0)),
+    ("w3", (-0.3, -0.3, 0.0)),
+    ("w4", (0.3, -0.3, 0.0)),
+];
+
+/// The body's setpoint lifetime (its default, `--setpoint-lifetime`), s.
+const SETPOINT_LIFETIME: f64 = 0.25;
+
+/// Slack for scheduling on a loaded 2-core machine (the agents, the test
+/// and often a build share the cores), s.
+const LOAD_MARGIN: f64 = 0.15;
+
+type Sub = Subscriber<FifoChannelHandler<Sample>>;
+
+/// Starts workspace binary `name` with `args` as a child process.
+fn spawn(name: &str, args: &[String]) -> ChildGuard {
+    let logs = std::env::var_os("NEWHEEL_TEST_LOGS").is_some();
+    let child = Process::new(bin(name))
+        .args(args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(if logs {
+            Stdio::inherit()
+        } else {
+            Stdio::null()
+        })
+        .spawn()
+        .unwrap_or_else(|e| panic!("spawning {name}: {e}"));
+    ChildGuard(child)
+}
+
+fn wheel(id: &str, robot: &str, mount: (f64, f64, f64), zenoh: &[String]) -> ChildGuard {
+    let mut args: Vec<String> = [
+        "--id",
+        id,
+        "--robot",
+        robot,
+        "--mount",
+        &format!("{},{},{}", mount.0, mount.1, mount.2),
+    ]
+    .map(String::from)
+    .to_vec();
+    args.extend_from_slice(zenoh);
+    spawn("wheel-agent", &args)
+}
+
+fn body(robot: &str, zenoh: &[String]) -> ChildGuard {
+    let mut args = vec!["--robot".to_owned(), robot.to_owned()];
+    args.extend_from_slice(zenoh);
+    spawn("body-agent", &args)
+}
+
+/// Peer-mode flags: connect to the test's hub, listen on loopback port 0.
+fn peer_flags(hub: &Hub) -> Vec<String> {
+    ["-e", &hub.endpoint, "-l", "tcp/127.0.0.1:0"]
+        .map(String::from)
+        .to_vec()
+}
+
+/// The four square wheels of `robot`, as processes.
+fn square(robot: &str, zenoh: &[String]) -> Vec<ChildGuard> {
+    SQUARE
+        .iter()
+        .map(|(id, m)| wheel(id, robot, *m, zenoh))
+        .collect()
+}
+
+fn signal(pid: u32, sig: &str) {
+    let ok = Process::new("kill")
+        .args([sig, &pid.to_string()])
+        .status()
+        .expect("running kill")
+        .success();
+    assert!(ok, "kill {sig} {pid} failed");
+}
+
+fn drive(vx: f64) -> Command {
+    Command::Drive(DriveCommand {
+        vx,
+        vy: 0.0,
+        wz: 0.0,
+        duration: None,
+    })
+}
+
+fn acked(r: &CommandReply) -> bool {
+    matches!(r, CommandReply::Ack { .. })
+}
+
+fn is_online(s: &RobotStatus, wheel: &str) -> bool {
+    s.wheels.iter().any(|w| w.id.as_str() == wheel && w.online)
+}
+
+async fn subscribe(session: &Session, key: String) -> Sub {
+    within(
+        "declaring a subscriber",
+        session
+            .declare_subscriber(key)
+            .with(FifoChannel::new(16_384)),
+    )
+    .await
+    .unwrap()
+}
+
+async fn status_sub(session: &Session, robot: &str) -> Sub {
+    subscribe(session, keys::status(&RobotId::new(robot).unwrap())).await
+}
+
+async fn state_sub(session: &Session, robot: &str) -> Sub {
+    subscribe(session, keys::wheel_state_all(&RobotId::new(robot).unwrap())).await
+}
+
+fn drain(sub: &Sub) {
+    while sub.try_recv().ok().flatten().is_some() {}
+}
+
+/// The first status publication in which `pred` holds, and when it
+/// arrived; panics after [`STEP`].
+async fn next_status(
+    sub: &Sub,
+    what: &str,
+    pred: impl Fn(&RobotStatus) -> bool,
+) -> (Instant, RobotStatus) {
+    let deadline = Instant::now() + STEP;
+    let mut last = None;
+    loop {
+        let left = deadline.saturating_duration_since(Instant::now());
+        match tokio::time::timeout(left, sub.recv_async()).await {
+            Ok(Ok(s)) => {
+                let at = Instant::now();
+                if let Ok(st) = decode_sample::<RobotStatus>(&s) {
+                    if pred(&st) {
+                        return (at, st);
+                    }
+                    last = Some(st);
+                }
+            }
+            _ => panic!("no status with {what} within {STEP:?}; last: {last:#?}"),
+        }
+    }
+}
+
+/// Waits for a wheel state for which `pred(wheel, state)` holds; the
+/// wheel, the state and when it arrived. Panics after [`STEP`].
+async fn next_state(
+    sub: &Sub,
+    what: &str,
+    mut pred: impl FnMut(&str, &WheelState) -> bool,
+) -> (String, WheelState, Instant) {
+    let deadline = Instant::now() + STEP;
+    loop {
+        let left = deadline.saturating_duration_since(Instant::now());
+        match tokio::time::timeout(left, sub.recv_async()).await {
+            Ok(Ok(s)) => {
+                let at = Instant::now();
+                let Some((_, wheel)) = keys::parse_wheel_leaf(s.key_expr().as_str(), "state")
+                else {
+                    continue;
+                };
+                if let Ok(st) = decode_sample::<WheelState>(&s)
+                    && pred(wheel.as_str(), &st)
+                {
+                    return (wheel.to_string(), st, at);
+                }
+            }
+            _ => panic!("no wheel state with {what} within {STEP:?}"),
+        }
+    }
+}
+
+/// Waits until every wheel of the square has sent a state for which
+/// `pred` holds; when the last one did.
+async fn all_wheels(sub: &Sub, what: &str, pred: impl Fn(&WheelState) -> bool) -> Instant {
+    let mut seen = std::collections::BTreeSet::new();
+    loop {
+        let (w, _, at) = next_state(sub, what, |w, st| !seen.contains(w) && pred(st)).await;
+        seen.insert(w);
+        if seen.len() == SQUARE.len() {
+            return at;
+        }
+    }
+}
+
+fn ms(d: Duration) -> f64 {
+    d.as_secs_f64() * 1e3
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn killed_wheel_agent_body_reconfigures_and_reaches_the_goal() {
+    const R: &str = "fk1";
+    let hub = Hub::start().await;
+    let s = &hub.session;
+    let statuses = status_sub(s, R).await;
+    let flags = peer_flags(&hub);
+    let mut wheels = square(R, &flags);
+    let _body = body(R, &flags);
+    next_status(&statuses, "4 wheels online", |st| online(st).len() == 4).await;
+
+    // A short goal straight ahead; kill w4 as soon as the robot moves.
+    let goal = GotoCommand {
+        x: 0.5,
+        y: 0.0,
+        theta: 0.0,
+    };
+    assert!(acked(
+        &command(s, R, &Command::Goto(goal), WireFormat::Postcard).await
+    ));
+    next_status(&statuses, "moving", |st| st.pose.x > 0.05).await;
+    let w4 = wheels.pop().unwrap();
+    let t0 = Instant::now();
+    signal(w4.pid(), "-KILL");
+    let (at, st) = next_status(&statuses, "w4 offline", |st| !is_online(st, "w4")).await;
+    eprintln!("faults: wheel kill -9 -> reconfigured in {:.1} ms", ms(at - t0));
+    // Reconfigured: three wheels online, the model rebuilt on them (still
+    // holonomic), and the goal not yet reached when it happened.
+    assert_eq!(online(&st), vec!["w1", "w2", "w3"], "{st:#?}");
+    assert_eq!(st.dof, 3, "{st:#?}");
+    assert!(!st.goal_reached, "reached before the fault: {st:#?}");
+    assert!(st.pose.x < goal.x - 0.05, "{st:#?}");
+
+    // With ideal hardware the odometry is from the wheel states: the body's
+    // own judgement of the goal, at the planner's 2 cm / 0.02 rad.
+    let (at, st) = next_status(&statuses, "the goal reached on 3 wheels", |st| {
+        st.goal_reached
+    })
+    .await;
+    eprintln!(
+        "faults: goal reached on 3 wheels {:.1} ms after the kill",
+        ms(at - t0)
+    );
+    assert_eq!(online(&st), vec!["w1", "w2", "w3"], "{st:#?}");
+    let (dx, dy) = (st.pose.x - goal.x, st.pose.y - goal.y);
+    assert!(dx.hypot(dy) < 0.03, "pose {:?} vs goal {goal:?}", st.pose);
+    assert!(st.pose.theta.abs() < 0.03, "pose {:?}", st.pose);
+    drop(w4);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn killed_body_agent_wheels_stop_and_a_restarted_body_resumes_within_1s() {
+    const R: &str = "fk2";
+    const SPEED: f64 = 0.3;
+    let hub = Hub::start().await;
+    let s = &hub.session;
+    let statuses = status_sub(s, R).await;
+    let states = state_sub(s, R).await;
+    let flags = peer_flags(&hub);
+    let _wheels = square(R, &flags);
+    let first = body(R, &flags);
+    next_status(&statuses, "4 wheels online", |st| online(st).len() == 4).await;
+    assert!(acked(
+        &command(s, R, &drive(SPEED), WireFormat::Postcard).await
+    ));
+    all_wheels(&states, "driving at speed", |st| {
+        !st.holding && st.speed > 0.9 * SPEED
+    })
+    .await;
+
+    // kill -9: no goodbye, the setpoints just stop coming.
+    drain(&states);
+    let t0 = Instant::now();
+    signal(first.pid(), "-KILL");
+    let stopped = all_wheels(&states, "holding at a standstill", |st| {
+        st.holding && st.speed.abs() < 0.01
+    })
+    .await;
+    let stop = (stopped - t0).as_secs_f64();
+    // Bound, as in wheel-agent's `expired_setpoint_stops_drive_and_holds_
+    // steering`: the last setpoint was sent before the kill, so it expires
+    // within the lifetime; then the drive ramps down at the acceleration
+    // limit (SPEED / max_accel), plus three time constants of the ideal
+    // actuator (3 × 0.05 s) to fall under 1 cm/s, plus one state period for
+    // the state that shows it, plus the load margin.
+    let limits = WheelLimits::default();
+    let bound = SETPOINT_LIFETIME
+        + SPEED / limits.max_accel
+        + 3.0 * 0.05
+        + DEFAULT_STATE_PERIOD
+        + LOAD_MARGIN;
+    eprintln!(
+        "faults: body kill -9 -> all 4 wheels holding at < 1 cm/s in {:.1} ms (bound {:.0} ms)",
+        stop * 1e3,
+        bound * 1e3
+    );
+    assert!(stop <= bound, "wheels stopped {stop:.3} s after the kill");
+    // And they really did stop driving, not just flag it: none drives now.
+    drain(&states);
+    let (_, st, _) = next_state(&states, "a state", |_, _| true).await;
+    assert!(st.holding && st.speed.abs() < 0.01, "{st:?}");
+    drop(first);
+
+    // Restart: rediscovers all four and takes a command within 1 s.
+    drain(&statuses);
+    drain(&states);
+    let t1 = Instant::now();
+    let _second = body(R, &flags);
+    let (seen, _) = next_status(&statuses, "4 wheels online again", |st| {
+        online(st).len() == 4
+    })
+    .await;
+    let reply = command(s, R, &drive(SPEED), WireFormat::Postcard).await;
+    let acked_at = Instant::now();
+    assert!(acked(&reply), "{reply:?}");
+    // Setpoints flow again: every wheel tracks a live setpoint.
+    let flowing = all_wheels(&states, "tracking a setpoint", |st| !st.holding).await;
+    eprintln!(
+        "faults: body restart -> 4 online {:.1} ms, drive acked {:.1} ms, setpoints at all wheels {:.1} ms",
+        ms(seen - t1),
+        ms(acked_at - t1),
+        ms(flowing - t1)
+    );
+    let resumed = flowing.max(acked_at) - t1;
+    assert!(
+        resumed <= Duration::from_secs(1),
+        "resumed {resumed:?} after the restart"
+    );
+    // And the robot drives again.
+    all_wheels(&states, "driving again", |st| st.speed > 0.9 * SPEED).await;
+}
+
+/// Flags for a client of a router at `endpoint`.
+fn client_flags(endpoint: &str) -> Vec<String> {
+    ["--mode", "client", "-e", endpoint]
+        .map(String::from)
+        .to_vec()
+}
+
+/// A client session of the test's, through the router at `endpoint`.
+async fn client(endpoint: &str) -> Session {
+    let args = ZenohArgs {
+        mode: Some(Mode::Client),
+        connect: vec![endpoint.to_owned()],
+        no_default_endpoints: true,
+        ..ZenohArgs::default()
+    };
+    within("opening a client session", open_session(&args))
+        .await
+        .expect("client session")
+}
+
+/// `zenohd` if it is installed (or named by `NEWHEEL_ZENOHD`), else the
+/// bare router of this crate, `newheel-router`.
+fn router_program() -> (PathBuf, Vec<String>) {
+    let zenohd = std::env::var_os("NEWHEEL_ZENOHD")
+        .map(PathBuf::from)
+        .or_else(|| {
+            std::env::var_os("PATH").and_then(|p| {
+                std::env::split_paths(&p)
+                    .map(|d| d.join("zenohd"))
+                    .find(|f| f.is_file())
+            })
+        });
+    match zenohd {
+        // zenohd: no multicast scouting, no plugins, loopback only.
+        Some(z) => (
+            z,
+            [
+                "--no-multicast-scouting",
+                "--cfg",
+                "plugins_loading/enabled:false",
+            ]
+            .map(String::from)
+            .to_vec(),
+        ),
+        None => (bin("newheel-router"), Vec::new()),
+    }
+}
+
+/// Starts the router listening on `endpoint`; returns once it accepts TCP
+/// connections.
+async fn start_router(endpoint: &str, port: u16) -> ChildGuard {
+    let (program, mut args) = router_program();
+    args.extend(["-l".to_owned(), endpoint.to_owned()]);
+    let logs = std::env::var_os("NEWHEEL_TEST_LOGS").is_some();
+    let child = Process::new(&program)
+        .args(&args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(if logs {
+            Stdio::inherit()
+        } else {
+            Stdio::null()
+        })
+        .spawn()
+        .unwrap_or_else(|e| panic!("spawning {}: {e}", program.display()));
+    let router = ChildGuard(child);
+    let start = Instant::now();
+    while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
+        assert!(start.elapsed() < STEP, "the router never listened on {port}");
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+    router
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn router_restart_client_agents_reconnect_and_the_robot_recovers() {
+    const R: &str = "fk3";
+    // A free port: bind port 0, read it, let it go. Another process could
+    // take it between the drop and the router's bind (a race we accept on
+    // a test machine; the router then fails to start and the test says
+    // so). The restart needs a fixed port, which is why port 0 cannot be
+    // handed to the router itself.
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let router = start_router(&endpoint, port).await;
+    let flags = client_flags(&endpoint);
+    let _wheels = square(R, &flags);
+    let _body = body(R, &flags);
+    {
+        let s = client(&endpoint).await;
+        let statuses = status_sub(&s, R).await;
+        next_status(&statuses, "4 wheels online", |st| online(st).len() == 4).await;
+        assert!(acked(
+            &command(&s, R, &drive(0.2), WireFormat::Postcard).await
+        ));
+        next_status(&statuses, "moving", |st| st.twist.vx > 0.15).await;
+        let _ = within("closing the client", s.close()).await;
+    }
+
+    // The router dies without a goodbye, and stays down long enough for
+    // every client to have lost it (a lost TCP connection is seen at once
+    // on loopback; there is no event to wait for from outside).
+    signal(router.pid(), "-KILL");
+    drop(router);
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    let t0 = Instant::now();
+    let _router = start_router(&endpoint, port).await;
+    let listening = t0.elapsed();
+
+    // No manual action: the agents reconnect by themselves and the body
+    // sees its four wheels again.
+    let s = client(&endpoint).await;
+    let start = Instant::now();
+    let mut last = None;
+    let answered = loop {
+        if let Some(st) = status(&s, R).await {
+            if online(&st).len() == 4 {
+                break Instant::now();
+            }
+            last = Some(st);
+        }
+        assert!(
+            start.elapsed() < STEP,
+            "no status with 4 wheels online after the router restart; last: {last:#?}"
+        );
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    };
+    // Commands work: the robot drives again, its wheels following.
+    let statuses = status_sub(&s, R).await;
+    let states = state_sub(&s, R).await;
+    assert!(acked(
+        &command(&s, R, &Command::Stop, WireFormat::Postcard).await
+    ));
+    assert!(acked(
+        &command(&s, R, &drive(-0.2), WireFormat::Json).await
+    ));
+    let (moving, _) = next_status(&statuses, "driving backwards", |st| st.twist.vx < -0.15).await;
+    all_wheels(&states, "tracking a setpoint", |st| {
+        !st.holding && st.speed.abs() > 0.15
+    })
+    .await;
+    eprintln!(
+        "faults: router restart -> listening {:.1} ms, status with 4 online {:.1} ms, driving {:.1} ms",
+        ms(listening),
+        ms(answered - t0),
+        ms(moving - t0)
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn frozen_wheel_is_dropped_by_the_watchdog_and_rejoins_when_thawed() {
+    const R: &str = "fk4";
+    let hub = Hub::start().await;
+    let s = &hub.session;
+    let statuses = status_sub(s, R).await;
+    let states = state_sub(s, R).await;
+    let flags = peer_flags(&hub);
+    let wheels = square(R, &flags);
+    let _body = body(R, &flags);
+    next_status(&statuses, "4 wheels online", |st| online(st).len() == 4).await;
+    assert!(acked(&command(s, R, &drive(0.2), WireFormat::Postcard).await));
+    let (_, before, _) = next_state(&states, "w4 tracking", |w, st| {
+        w == "w4" && st.setpoint_seq > 0 && !st.holding
+    })
+    .await;
+
+    let w4 = &wheels[3];
+    drain(&statuses);
+    let t0 = Instant::now();
+    signal(w4.pid(), "-STOP");
+    let (at, st) = next_status(&statuses, "w4 offline", |st| !is_online(st, "w4")).await;
+    let dropped = (at - t0).as_secs_f64();
+    // The watchdog drops a wheel silent for 3 of its state periods, counted
+    // from the arrival of its last state (which came before the SIGSTOP);
+    // it looks every 5 ms; plus the load margin.
+    let bound = 3.0 * DEFAULT_STATE_PERIOD + 0.005 + LOAD_MARGIN;
+    eprintln!(
+        "faults: wheel SIGSTOP -> offline in {:.1} ms (bound {:.0} ms)",
+        dropped * 1e3,
+        bound * 1e3
+    );
+    assert!(dropped <= bound, "dropped {dropped:.3} s after SIGSTOP");
+    assert_eq!(online(&st), vec!["w1", "w2", "w3"], "{st:#?}");
+
+    // Thawed, it rejoins: online again, and applying the body's new
+    // setpoints (its setpoint_seq advances past what it had when frozen).
+    drain(&states);
+    let t1 = Instant::now();
+    signal(w4.pid(), "-CONT");
+    let (back, st) = next_status(&statuses, "w4 online again", |st| is_online(st, "w4")).await;
+    assert_eq!(online(&st).len(), 4, "{st:#?}");
+    let (_, first, _) = next_state(&states, "w4 applying a new setpoint", |w, st| {
+        w == "w4" && st.setpoint_seq > before.setpoint_seq
+    })
+    .await;
+    let (_, later, applied) = next_state(&states, "w4's setpoints advancing", |w, st| {
+        w == "w4" && st.setpoint_seq > first.setpoint_seq && !st.holding
+    })
+    .await;
+    eprintln!(
+        "faults: wheel SIGCONT -> online {:.1} ms, setpoints advancing {:.1} ms (seq {} -> {})",
+        ms(back - t1),
+        ms(applied - t1),
+        before.setpoint_seq,
+        later.setpoint_seq
+    );
+}
