@@ -269,7 +269,11 @@ async fn killed_wheel_agent_body_reconfigures_and_reaches_the_goal() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn killed_body_agent_wheels_stop_and_a_restarted_body_resumes_within_1s() {
+/// Also the regression test for "restarted body ignored as stale": the
+/// wheels dropped a restarted body's setpoints (its sequence and clock start
+/// from zero again) for as long as the dead body had run; the first body
+/// therefore runs well over the 1 s budget before it is killed.
+async fn killed_body_agent_wheels_stop_and_a_restarted_body_is_not_ignored_as_stale() {
     const R: &str = "fk2";
     const SPEED: f64 = 0.3;
     let hub = Hub::start().await;
@@ -287,6 +291,8 @@ async fn killed_body_agent_wheels_stop_and_a_restarted_body_resumes_within_1s() 
         !st.holding && st.speed > 0.9 * SPEED
     })
     .await;
+    // The first body's clock (and sequence) well past the 1 s budget.
+    next_status(&statuses, "the first body up for 2 s", |st| st.t > 2.0).await;
 
     // kill -9: no goodbye, the setpoints just stop coming.
     drain(&states);

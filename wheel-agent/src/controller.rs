@@ -109,9 +109,10 @@ impl LocalController {
         self.clear_setpoint();
     }
 
-    /// Takes a new setpoint received at `now` s. Setpoints older than the
-    /// current one (by sequence number) are ignored; returns whether it was
-    /// taken.
+    /// Takes a new setpoint received at `now` s. While the current one is
+    /// live, setpoints older than it (by sequence number and stamp) are
+    /// ignored; once it has expired any valid setpoint is taken. Returns
+    /// whether it was taken.
     pub fn set_setpoint(&mut self, sp: WheelSetpoint, now: f64) -> bool {
         let finite = sp.heading.is_finite()
             && sp.speed.is_finite()
@@ -122,7 +123,14 @@ impl LocalController {
         if !finite {
             return false;
         }
-        if let Some((cur, _)) = &self.setpoint
+        // Fix (restarted body ignored as stale): a restarted body counts its
+        // sequence and its clock from zero again, so its setpoints looked
+        // older than the dead body's last one and were dropped for as long
+        // as the dead body had run. Ordering only matters against a live
+        // setpoint (a reordered one must not replace a newer one); after
+        // expiry the wheel holds, and the next setpoint, from whichever
+        // body, starts a new stream.
+        if let Some(cur) = self.live_setpoint(now)
             && sp.seq <= cur.seq
             && sp.stamp <= cur.stamp
         {
@@ -345,6 +353,21 @@ mod tests {
         let (_, log) = run(0.1, (std::f64::consts::FRAC_PI_2, 0.8), |_| true);
         let early = log.iter().find(|(t, _)| *t > 0.03).unwrap().1;
         assert!(early.wheel_speed.abs() < 0.05, "{early:?}");
+    }
+
+    /// Regression: after its body died, a wheel ignored a restarted body
+    /// (sequence and stamps from zero again) as stale.
+    #[test]
+    fn restarted_body_is_not_ignored_as_stale_after_expiry() {
+        let mut c = LocalController::new(ControllerConfig::default(), WheelLimits::default(), 0.0);
+        assert!(c.set_setpoint(sp(5000, 0.0, 0.5), 100.0));
+        // While it is live, an older setpoint is still refused.
+        assert!(!c.set_setpoint(sp(4999, 0.0, 0.5), 100.1));
+        // Expired (lifetime 0.25 s): a new body's first setpoints are taken.
+        assert!(c.set_setpoint(sp(1, 0.0, 0.3), 100.3));
+        assert_eq!(c.setpoint_seq(), 1);
+        assert!(c.set_setpoint(sp(2, 0.0, 0.3), 100.32));
+        assert_eq!(c.setpoint_seq(), 2);
     }
 
     #[test]
