@@ -140,7 +140,11 @@ async fn status_sub(session: &Session, robot: &str) -> Sub {
 }
 
 async fn state_sub(session: &Session, robot: &str) -> Sub {
-    subscribe(session, keys::wheel_state_all(&RobotId::new(robot).unwrap())).await
+    subscribe(
+        session,
+        keys::wheel_state_all(&RobotId::new(robot).unwrap()),
+    )
+    .await
 }
 
 fn drain(sub: &Sub) {
@@ -243,7 +247,10 @@ async fn killed_wheel_agent_body_reconfigures_and_reaches_the_goal() {
     let t0 = Instant::now();
     signal(w4.pid(), "-KILL");
     let (at, st) = next_status(&statuses, "w4 offline", |st| !is_online(st, "w4")).await;
-    eprintln!("faults: wheel kill -9 -> reconfigured in {:.1} ms", ms(at - t0));
+    eprintln!(
+        "faults: wheel kill -9 -> reconfigured in {:.1} ms",
+        ms(at - t0)
+    );
     // Reconfigured: three wheels online, the model rebuilt on them (still
     // holonomic), and the goal not yet reached when it happened.
     assert_eq!(online(&st), vec!["w1", "w2", "w3"], "{st:#?}");
@@ -424,7 +431,10 @@ async fn start_router(endpoint: &str, port: u16) -> ChildGuard {
     let router = ChildGuard(child);
     let start = Instant::now();
     while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
-        assert!(start.elapsed() < STEP, "the router never listened on {port}");
+        assert!(
+            start.elapsed() < STEP,
+            "the router never listened on {port}"
+        );
         tokio::time::sleep(Duration::from_millis(10)).await;
     }
     router
@@ -493,9 +503,7 @@ async fn router_restart_client_agents_reconnect_and_the_robot_recovers() {
     assert!(acked(
         &command(&s, R, &Command::Stop, WireFormat::Postcard).await
     ));
-    assert!(acked(
-        &command(&s, R, &drive(-0.2), WireFormat::Json).await
-    ));
+    assert!(acked(&command(&s, R, &drive(-0.2), WireFormat::Json).await));
     let (moving, _) = next_status(&statuses, "driving backwards", |st| st.twist.vx < -0.15).await;
     all_wheels(&states, "tracking a setpoint", |st| {
         !st.holding && st.speed.abs() > 0.15
@@ -520,7 +528,9 @@ async fn frozen_wheel_is_dropped_by_the_watchdog_and_rejoins_when_thawed() {
     let wheels = square(R, &flags);
     let _body = body(R, &flags);
     next_status(&statuses, "4 wheels online", |st| online(st).len() == 4).await;
-    assert!(acked(&command(s, R, &drive(0.2), WireFormat::Postcard).await));
+    assert!(acked(
+        &command(s, R, &drive(0.2), WireFormat::Postcard).await
+    ));
     let (_, before, _) = next_state(&states, "w4 tracking", |w, st| {
         w == "w4" && st.setpoint_seq > 0 && !st.holding
     })
