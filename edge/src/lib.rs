@@ -22,6 +22,11 @@
 //! - [`tick`] — one control tick (mode projection → IK → FK) as the agents
 //!   run it.
 //! - [`urdf`] — URDF export and import of a robot model (urdf-rs).
+//! - [`trace`] / [`plot`] — a run's trajectory (ground truth, odometry,
+//!   modes, wheel headings) and its SVG plot, shared by the simulator and
+//!   `newheel replay`.
+//! - [`record`] — MCAP recordings: the [`record::Recorder`] that writes
+//!   typed events (with Foxglove scene channels), and reading them back.
 //!
 //! **The shell**: [`net`] holds the Zenoh plumbing shared by every binary
 //! (common flags, session opening, codecs, logging); [`cli`] is the
@@ -35,6 +40,9 @@ pub mod model;
 pub mod modes;
 pub mod net;
 pub mod planner;
+pub mod plot;
+pub mod record;
 pub mod strategy;
 pub mod tick;
+pub mod trace;
 pub mod urdf;

@@ -20,6 +20,19 @@
 //! ```
 //!
 //! `hw` is reserved: no robot may be called `hw`.
+//!
+//! Recordings (MCAP) use these keys as topic names, plus topics that exist
+//! only in recordings:
+//!
+//! ```text
+//! newheel/<robot>/odom                         Odometry (from status)
+//! newheel/<robot>/events/mode                  ModeChange
+//! newheel/<robot>/events/fault                 Fault (one per new fault)
+//! newheel/<robot>/viz/tf                       foxglove.FrameTransform
+//! newheel/<robot>/viz/odom_pose                foxglove.PoseInFrame
+//! newheel/<robot>/viz/truth_pose               foxglove.PoseInFrame
+//! newheel/<robot>/viz/scene                    foxglove.SceneUpdate
+//! ```
 
 use crate::ids::{InstanceId, RobotId, WheelId};
 
@@ -149,6 +162,32 @@ pub fn sim_ctl() -> String {
 /// `newheel/sim/truth/<robot>`: the simulator's ground-truth pose.
 pub fn sim_truth(robot: &RobotId) -> String {
     format!("{ROOT}/sim/truth/{robot}")
+}
+
+/// `newheel/<robot>/odom`: recordings only, the odometry of each status.
+pub fn odom(robot: &RobotId) -> String {
+    format!("{ROOT}/{robot}/odom")
+}
+
+/// `newheel/<robot>/events/mode`: recordings only, each mode change.
+pub fn mode_events(robot: &RobotId) -> String {
+    format!("{ROOT}/{robot}/events/mode")
+}
+
+/// `newheel/<robot>/events/fault`: recordings only, each new fault.
+pub fn fault_events(robot: &RobotId) -> String {
+    format!("{ROOT}/{robot}/events/fault")
+}
+
+/// `newheel/<robot>/viz/<leaf>`: recordings only, the Foxglove scene
+/// channels (`tf`, `odom_pose`, `truth_pose`, `scene`).
+pub fn viz(robot: &RobotId, leaf: &str) -> String {
+    format!("{ROOT}/{robot}/viz/{leaf}")
+}
+
+/// `newheel/<robot>/wheel/*/setpoint`: every wheel setpoint of a robot.
+pub fn wheel_setpoint_all(robot: &RobotId) -> String {
+    format!("{ROOT}/{robot}/wheel/*/setpoint")
 }
 
 /// A wheel liveliness key, parsed.

@@ -18,6 +18,7 @@
 //! - [`command`] — `Command` and `CommandReply`, the mode names.
 //! - [`sim`] — control requests to the simulator.
 //! - [`status`] — `RobotStatus`.
+//! - [`record`] — recording-only messages (`Odometry`, `ModeChange`).
 //! - [`codec`] — postcard (the compact default) and JSON, both strict and
 //!   size-bounded.
 //!
@@ -30,6 +31,7 @@ pub mod geometry;
 pub mod hardware;
 pub mod ids;
 pub mod keys;
+pub mod record;
 pub mod sim;
 pub mod status;
 pub mod wheel;
@@ -42,6 +44,7 @@ pub use command::{
 pub use geometry::{Mount, Pose2, Twist2, Vec2};
 pub use hardware::{ActuatorCommand, Coupling, FaultBits, SensorReading};
 pub use ids::{IdError, InstanceId, RobotId, WheelId};
+pub use record::{ModeChange, Odometry};
 pub use sim::{SimReply, SimRequest};
 pub use status::{Fault, RobotStatus, WheelStatus};
 pub use wheel::{FailureFlags, FailureKind, WheelInfo, WheelLimits, WheelSetpoint, WheelState};

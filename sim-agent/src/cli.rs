@@ -9,7 +9,9 @@ use clap::{Args, Parser, Subcommand};
 use newheel_edge::cli::{emit, parse_triple};
 use newheel_schemas::FailureKind;
 
-use crate::run::{RunResult, run_fast};
+use newheel_edge::record::Recorder;
+
+use crate::run::{RunResult, run_fast, run_fast_recorded};
 use crate::scenario::{FailureEvent, Scenario, list};
 use crate::terrain::Preset;
 
@@ -72,6 +74,10 @@ pub struct DemoArgs {
     /// Print one JSON object instead of the table.
     #[arg(long)]
     pub json: bool,
+    /// Record the run into an MCAP file (opens in Foxglove; `newheel
+    /// replay FILE --plot OUT.svg` plots it).
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
 }
 
 /// `sim-agent run`.
@@ -104,6 +110,12 @@ pub struct RunArgs {
     /// Ground preset: concrete, gravel, regolith or sand.
     #[arg(long, value_parser = parse_preset)]
     pub terrain: Option<Preset>,
+    /// Record the run into an MCAP file: status, odometry, every wheel's
+    /// setpoints and states, ground truth, mode changes, faults and a
+    /// Foxglove 3D scene. Fast mode stamps messages with simulation time
+    /// (from 0); distributed mode records over Zenoh with wall-clock time.
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
     /// Distributed mode: where the simulator listens.
     #[arg(long, default_value = "tcp/127.0.0.1:7447")]
     pub listen: String,
@@ -222,6 +234,7 @@ fn distributed(
     s: &Scenario,
     listen: &str,
     narrate: bool,
+    record: Option<&PathBuf>,
 ) -> Result<(RunResult, crate::trace::Trace)> {
     let rt = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
@@ -230,6 +243,7 @@ fn distributed(
     let opts = crate::distributed::Options {
         listen: listen.to_owned(),
         narrate,
+        record: record.cloned(),
     };
     rt.block_on(async {
         tokio::select! {
@@ -297,8 +311,15 @@ fn serve(args: &ServeArgs) -> Result<ExitCode> {
 fn demo(args: &DemoArgs) -> Result<ExitCode> {
     let s = Scenario::load("field-sequence")?;
     eprintln!("newheel demo: {}", s.description);
-    let (result, trace) = distributed(&s, &args.listen, true)?;
+    let (result, trace) = distributed(&s, &args.listen, true, args.record.as_ref())?;
     output(&result, &trace, Some(&args.plot), args.json)
+}
+
+/// The id of the scenario's robot.
+fn robot_of(s: &Scenario) -> Result<newheel_schemas::RobotId> {
+    let model = crate::run::load_robot(&s.robot)
+        .with_context(|| format!("loading {}", s.robot.display()))?;
+    Ok(model.id().clone())
 }
 
 fn run(args: &RunArgs) -> Result<ExitCode> {
@@ -318,7 +339,7 @@ fn run(args: &RunArgs) -> Result<ExitCode> {
         p.failures.extend(args.fail.iter().cloned());
     }
     if !args.fast {
-        let (result, trace) = distributed(&s, &args.listen, !args.json)?;
+        let (result, trace) = distributed(&s, &args.listen, !args.json, args.record.as_ref())?;
         return output(&result, &trace, args.plot.as_ref(), args.json);
     }
     let tty = std::io::stderr().is_terminal();
@@ -329,8 +350,25 @@ fn run(args: &RunArgs) -> Result<ExitCode> {
             eprintln!("{phase}: t = {t:.0} s");
         }
     };
-    let (result, trace) =
-        run_fast(&s, &mut progress).with_context(|| format!("running {}", s.name))?;
+    let (result, trace) = match &args.record {
+        Some(path) => {
+            let mut rec = Recorder::create(path, robot_of(&s)?)
+                .with_context(|| format!("creating {}", path.display()))?;
+            let out = run_fast_recorded(&s, &mut progress, &mut rec);
+            let stats = rec
+                .finish()
+                .with_context(|| format!("finishing {}", path.display()))?;
+            let out = out.with_context(|| format!("running {}", s.name))?;
+            eprintln!(
+                "wrote {}: {} messages on {} channels",
+                path.display(),
+                stats.messages,
+                stats.channels
+            );
+            out
+        }
+        None => run_fast(&s, &mut progress).with_context(|| format!("running {}", s.name))?,
+    };
     if tty {
         eprintln!();
     }

@@ -10,9 +10,11 @@ use std::time::Duration;
 use anyhow::{Context, Result, bail};
 use newheel_body_agent::{BodyAgentConfig, BodyConfig};
 use newheel_edge::cli::{Outcome, send_command};
+use newheel_edge::net::record::{LiveOptions, record_live};
 use newheel_edge::net::{
     Mode, ZenohArgs, decode_sample, listening_locators, open_session, random_instance,
 };
+use newheel_edge::record::Recorder;
 use newheel_schemas::{
     Command, FailureKind, GotoCommand, MotionMode, Pose2, RobotStatus, WheelCommand, WheelId, keys,
 };
@@ -27,7 +29,7 @@ use crate::run::{
 };
 use crate::scenario::Scenario;
 use crate::server::{self, SharedWorld, World};
-use crate::trace::{PhaseMark, Sample, Trace};
+use crate::trace::{PhaseMark, Trace};
 
 /// Where and how to run.
 #[derive(Debug, Clone)]
@@ -37,6 +39,9 @@ pub struct Options {
     pub listen: String,
     /// Print what happens (mode changes, ejections, goals) to stderr.
     pub narrate: bool,
+    /// Record the robot over Zenoh into this MCAP file (as `newheel
+    /// record` does), from before discovery to the end of the run.
+    pub record: Option<std::path::PathBuf>,
 }
 
 struct Agents {
@@ -88,6 +93,17 @@ pub async fn run_distributed(scenario: &Scenario, opts: &Options) -> Result<(Run
         sessions: Vec::new(),
     };
     let peer_args = ZenohArgs::loopback_test(true, vec![endpoint.clone()]);
+    let recording = match &opts.record {
+        Some(path) => {
+            let rec = Recorder::create(path, robot_id.clone())
+                .with_context(|| format!("creating {}", path.display()))?;
+            let (s, rx) = (hub.clone(), stop_rx.clone());
+            Some(tokio::spawn(async move {
+                record_live(&s, rec, &LiveOptions::default(), stopped(rx)).await
+            }))
+        }
+        None => None,
+    };
     {
         let w = world.clone();
         let s = hub.clone();
@@ -284,7 +300,7 @@ pub async fn run_distributed(scenario: &Scenario, opts: &Options) -> Result<(Run
             path += (r.pose.x - last_pose.x).hypot(r.pose.y - last_pose.y);
             last_pose = r.pose;
             forces.record(r);
-            trace.samples.push(Sample::of(
+            trace.samples.push(crate::run::sample_of(
                 w.t,
                 r,
                 st.as_ref().map_or(r.pose, |s| s.pose),
@@ -329,6 +345,20 @@ pub async fn run_distributed(scenario: &Scenario, opts: &Options) -> Result<(Run
         });
     }
     let _ = agents.stop.send(true);
+    if let (Some(task), Some(path)) = (recording, &opts.record) {
+        let stats = task
+            .await
+            .context("the recorder task")?
+            .with_context(|| format!("recording into {}", path.display()))?;
+        if opts.narrate {
+            eprintln!(
+                "recorded {} messages on {} channels into {}",
+                stats.messages,
+                stats.channels,
+                path.display()
+            );
+        }
+    }
     for t in agents.tasks.drain(..) {
         let _ = tokio::time::timeout(Duration::from_secs(5), t).await;
     }

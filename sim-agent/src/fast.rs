@@ -10,6 +10,7 @@
 
 use newheel_body_agent::{BodyAction, BodyConfig, BodyCore, BodyEvent};
 use newheel_edge::model::RobotModel;
+use newheel_edge::record::Event;
 use newheel_schemas::{Command, CommandReply, Coupling, InstanceId, Mount, Pose2, WheelId};
 use newheel_wheel_agent::core::{WheelAction, WheelCore, WheelCoreConfig, WheelEvent};
 
@@ -43,6 +44,9 @@ pub struct FastSim {
     pub robots: Vec<SimRobot>,
     /// Sensor noise and its seeded generator, if any.
     pub noise: Option<(crate::physics::SensorNoise, rand::rngs::StdRng)>,
+    /// When `Some`, every setpoint and wheel state routed between the cores
+    /// is also appended here (robot index, event), for a recorder to drain.
+    pub taps: Option<Vec<(usize, Event)>>,
     next_control: f64,
 }
 
@@ -56,6 +60,7 @@ impl FastSim {
             control_period: 0.02,
             robots: Vec::new(),
             noise: None,
+            taps: None,
             next_control: 0.0,
         }
     }
@@ -108,6 +113,9 @@ impl FastSim {
                 WheelAction::Actuate(cmd) => sr.physics.modules[k].cmd = cmd,
                 WheelAction::PublishState { state, .. } => {
                     let wheel = sr.wheels[k].id().clone();
+                    if let Some(taps) = &mut self.taps {
+                        taps.push((r, Event::State(wheel.clone(), state)));
+                    }
                     sr.body
                         .handle(t, BodyEvent::WheelState { wheel, state }, &mut sr.out);
                 }
@@ -156,6 +164,9 @@ impl FastSim {
                         }
                     }
                     BodyAction::Setpoint { wheel, setpoint } => {
+                        if let Some(taps) = &mut self.taps {
+                            taps.push((r, Event::Setpoint(wheel.clone(), setpoint)));
+                        }
                         if let Some(k) = self.index(r, &wheel) {
                             let mut acts = Vec::new();
                             self.robots[r].wheels[k].handle(
@@ -171,6 +182,9 @@ impl FastSim {
                                     WheelAction::PublishState { state, .. } => {
                                         let sr = &mut self.robots[r];
                                         let wheel = sr.wheels[k].id().clone();
+                                        if let Some(taps) = &mut self.taps {
+                                            taps.push((r, Event::State(wheel.clone(), state)));
+                                        }
                                         sr.body.handle(
                                             self.t,
                                             BodyEvent::WheelState { wheel, state },

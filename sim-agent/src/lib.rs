@@ -12,16 +12,19 @@
 //!   machines stepped with the physics in one process.
 //! - [`scenario`] — scenario files (`config/scenarios/*.toml`).
 //! - [`run`] — running a scenario and measuring it.
-//! - [`trace`] / [`plot`] — what a run records, and its SVG plot.
+//! - [`trace`] / [`plot`] — what a run records, and its SVG plot
+//!   (re-exported from `newheel_edge`).
 //! - [`cli`] — the `sim-agent` command line.
 
 pub mod cli;
 pub mod distributed;
 pub mod fast;
 pub mod physics;
-pub mod plot;
 pub mod run;
 pub mod scenario;
 pub mod server;
 pub mod terrain;
-pub mod trace;
+
+/// The trajectory trace and its plot now live in `newheel_edge` (so that
+/// `newheel replay` can plot a recording); re-exported under their old paths.
+pub use newheel_edge::{plot, trace};

@@ -6,10 +6,12 @@ use newheel_body_agent::BodyConfig;
 use newheel_edge::description::RobotDescription;
 use newheel_edge::geom::wrap_angle;
 use newheel_edge::model::RobotModel;
+use newheel_edge::record::{Event, RecordError, Recorder};
 use newheel_schemas::{
     Command, CommandReply, FailureKind, GotoCommand, MotionMode, Pose2, WheelCommand, WheelId,
 };
 use serde::Serialize;
+use std::io::{Seek, Write};
 
 use crate::fast::FastSim;
 use crate::physics::{HwFault, Robot};
@@ -124,6 +126,15 @@ pub enum RunError {
         /// The wheel.
         wheel: String,
     },
+    /// The recording could not be written.
+    #[error("scenario {scenario}: recording")]
+    Record {
+        /// Scenario.
+        scenario: String,
+        /// Why.
+        #[source]
+        source: newheel_edge::record::RecordError,
+    },
     /// The body refused the goal.
     #[error("scenario {scenario}, phase {phase}: the body refused the goal: {reason}")]
     Refused {
@@ -209,53 +220,80 @@ impl ForceStats {
     }
 }
 
-impl Trace {
-    /// An empty trace of `scenario` for the wheels of `model`.
-    pub fn for_model(scenario: &str, model: &RobotModel) -> Self {
-        Trace {
-            scenario: scenario.to_owned(),
-            wheel_ids: model.wheels().iter().map(|w| w.id.to_string()).collect(),
-            wheel_mounts: model
-                .wheels()
-                .iter()
-                .map(|w| (w.mount.x, w.mount.y))
-                .collect(),
-            samples: Vec::new(),
-            phases: Vec::new(),
-        }
+/// A sample of `robot`'s ground truth at time `t`, with the body's
+/// odometry pose and mode.
+pub fn sample_of(t: f64, robot: &Robot, odom: Pose2, mode: MotionMode) -> Sample {
+    Sample {
+        t,
+        pose: robot.pose,
+        odom,
+        mode,
+        wheel_headings: robot
+            .modules
+            .iter()
+            .map(|m| {
+                if m.attached {
+                    wrap_angle(m.mount.yaw + m.steer)
+                } else {
+                    f64::NAN
+                }
+            })
+            .collect(),
+        wheel_forces: robot.modules.iter().map(|m| m.force.norm()).collect(),
     }
 }
 
-impl Sample {
-    /// A sample of `robot`'s ground truth at time `t`, with the body's
-    /// odometry pose and mode.
-    pub fn of(t: f64, robot: &Robot, odom: Pose2, mode: MotionMode) -> Self {
-        Sample {
-            t,
-            pose: robot.pose,
-            odom,
-            mode,
-            wheel_headings: robot
-                .modules
-                .iter()
-                .map(|m| {
-                    if m.attached {
-                        wrap_angle(m.mount.yaw + m.steer)
-                    } else {
-                        f64::NAN
-                    }
-                })
-                .collect(),
-            wheel_forces: robot.modules.iter().map(|m| m.force.norm()).collect(),
-        }
-    }
-}
+/// Status period of the recording in fast mode, s (the body agent's 10 Hz).
+pub const RECORD_STATUS_PERIOD: f64 = 0.1;
+/// Ground-truth period of the recording in fast mode, s (the simulator's
+/// 20 Hz).
+pub const RECORD_TRUTH_PERIOD: f64 = 0.05;
+
+/// Called after every physics step with the world and the robot's index.
+type StepHook<'a> = dyn FnMut(&mut FastSim, usize) -> Result<(), RecordError> + 'a;
 
 /// Runs `scenario` in fast mode. `progress` is called with (phase, sim
 /// time) about once per simulated second.
 pub fn run_fast(
     scenario: &Scenario,
     progress: &mut dyn FnMut(&str, f64),
+) -> Result<(RunResult, Trace), RunError> {
+    run_fast_with(scenario, progress, &mut |_, _| Ok(()), false)
+}
+
+/// [`run_fast`], recording into `recorder` as the distributed agents would
+/// publish: every setpoint and wheel state, the status at 10 Hz and the
+/// ground truth at 20 Hz, stamped with simulation time (ns from 0).
+pub fn run_fast_recorded<W: Write + Seek>(
+    scenario: &Scenario,
+    progress: &mut dyn FnMut(&str, f64),
+    recorder: &mut Recorder<W>,
+) -> Result<(RunResult, Trace), RunError> {
+    let (mut next_status, mut next_truth) = (0.0, 0.0);
+    let mut hook = |sim: &mut FastSim, r: usize| -> Result<(), RecordError> {
+        let t_ns = (sim.t * 1e9).round() as u64;
+        for (_, e) in sim.taps.as_mut().map(std::mem::take).unwrap_or_default() {
+            recorder.write(t_ns, &e)?;
+        }
+        if sim.t + 1e-9 >= next_truth {
+            next_truth = sim.t + RECORD_TRUTH_PERIOD;
+            recorder.write(t_ns, &Event::Truth(sim.robots[r].physics.pose))?;
+        }
+        if sim.t + 1e-9 >= next_status {
+            next_status = sim.t + RECORD_STATUS_PERIOD;
+            let st = sim.robots[r].body.status(sim.t);
+            recorder.write(t_ns, &Event::Status(st))?;
+        }
+        Ok(())
+    };
+    run_fast_with(scenario, progress, &mut hook, true)
+}
+
+fn run_fast_with(
+    scenario: &Scenario,
+    progress: &mut dyn FnMut(&str, f64),
+    hook: &mut StepHook<'_>,
+    tap: bool,
 ) -> Result<(RunResult, Trace), RunError> {
     let model = load_robot(&scenario.robot).map_err(|e| RunError::Urdf {
         scenario: scenario.name.clone(),
@@ -280,6 +318,9 @@ pub fn run_fast(
     }
     let start = scenario.start_pose();
     let mut sim = FastSim::new(scenario.terrain.clone(), 1e-3);
+    if tap {
+        sim.taps = Some(Vec::new());
+    }
     if let Some(noise) = scenario.noise {
         sim.set_noise(noise, scenario.seed);
     }
@@ -291,7 +332,7 @@ pub fn run_fast(
     let mut results = Vec::new();
     for phase in &scenario.phases {
         results.push(run_phase(
-            &mut sim, r, scenario, phase, &mut trace, progress,
+            &mut sim, r, scenario, phase, &mut trace, progress, hook,
         )?);
     }
     let result = combine(&scenario.name, &ids, results)?;
@@ -361,6 +402,7 @@ fn run_phase(
     phase: &Phase,
     trace: &mut Trace,
     progress: &mut dyn FnMut(&str, f64),
+    hook: &mut StepHook<'_>,
 ) -> Result<PhaseResult, RunError> {
     for w in &phase.repairs {
         if let Ok(w) = WheelId::new(w.clone()) {
@@ -449,6 +491,10 @@ fn run_phase(
             goal_sent = true;
         }
         sim.step();
+        hook(sim, r).map_err(|source| RunError::Record {
+            scenario: scenario.name.clone(),
+            source,
+        })?;
         let sr = &sim.robots[r];
         let pose = sr.physics.pose;
         path += (pose.x - last_pose.x).hypot(pose.y - last_pose.y);
@@ -469,7 +515,7 @@ fn run_phase(
             forces.record(&sr.physics);
             trace
                 .samples
-                .push(Sample::of(sim.t, &sr.physics, sr.body.pose(), mode));
+                .push(sample_of(sim.t, &sr.physics, sr.body.pose(), mode));
         }
         if sim.t >= next_progress {
             next_progress += 1.0;

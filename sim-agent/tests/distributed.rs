@@ -15,6 +15,7 @@ async fn omni_4_distributed_ends_where_fast_mode_does() {
     let opts = Options {
         listen: "tcp/127.0.0.1:0".to_owned(),
         narrate: false,
+        record: None,
     };
     let (dist, trace) = tokio::time::timeout(
         std::time::Duration::from_secs(90),

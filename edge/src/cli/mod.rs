@@ -10,6 +10,9 @@
 //!   ([`wait_for_goal`]);
 //! - `urdf`: a description file or a robot's live configuration as URDF
 //!   ([`UrdfArgs`], the convention in [`crate::urdf`]);
+//! - `record`: one robot's traffic into an MCAP file ([`RecordArgs`]);
+//!   `replay`: what a recording holds, and its trajectory plot
+//!   ([`ReplayArgs`]);
 //! - `remote`: what the remote commands share (the `--timeout` flag, the
 //!   per-command runtime and Zenoh session).
 //!
@@ -19,7 +22,9 @@
 
 mod command;
 mod parse;
+mod record;
 mod remote;
+mod replay;
 mod robots;
 mod solve;
 mod status;
@@ -37,10 +42,12 @@ pub use parse::{
     parse_fail, parse_failure_kind, parse_finite, parse_list, parse_mode, parse_pair, parse_robot,
     parse_seconds, parse_triple, parse_wheel,
 };
+pub use record::RecordArgs;
 pub use remote::{
     Outcome, RETRY_PERIOD, RemoteArgs, RemoteError, error_chain, error_code_name, query_status,
     secs, send_command,
 };
+pub use replay::{ReplayArgs, describe as describe_recording};
 pub use robots::{RobotsArgs, find_robots, parse_body_key};
 pub use solve::{SolveArgs, SolveReport, solve_report};
 pub use status::{
@@ -148,6 +155,25 @@ pub enum Command {
     ///
     /// Example: newheel urdf --robot config/robots/square4.toml > r1.urdf
     Urdf(UrdfArgs),
+
+    /// Record a robot into an MCAP file (opens in Foxglove): status,
+    /// odometry, every wheel's setpoints and states, ground truth (from a
+    /// simulator), mode changes and faults, and a 3D scene of the robot
+    /// (foxglove.FrameTransform, PoseInFrame, SceneUpdate).
+    ///
+    /// Runs until Ctrl-C or --duration, then writes the summary and index.
+    /// Chunks are closed every --flush-every seconds, so a recorder killed
+    /// outright leaves a file readable up to its last chunk. Exit status 1
+    /// when nothing arrived.
+    ///
+    /// Example: newheel record r1 run.mcap --duration 30
+    Record(RecordArgs),
+
+    /// Show what a recording holds (channels, schemas, message counts)
+    /// and, with --plot, draw its trajectory as SVG.
+    ///
+    /// Example: newheel replay run.mcap --plot run.svg
+    Replay(ReplayArgs),
 }
 
 /// Writes `text` and a newline to stdout. A closed pipe (`newheel ... |
@@ -166,7 +192,9 @@ pub fn emit(text: &str) -> anyhow::Result<()> {
 /// Runs a parsed command line and returns the process exit code. Errors are
 /// printed to stderr with their whole cause chain.
 pub fn run(cli: Cli) -> ExitCode {
-    if !matches!(cli.command, Command::Solve(_)) && std::env::var_os("RUST_LOG").is_some() {
+    if !matches!(cli.command, Command::Solve(_) | Command::Replay(_))
+        && std::env::var_os("RUST_LOG").is_some()
+    {
         // Logs only on request: a command line tool's stderr is for its
         // own messages.
         crate::net::init_logging();
@@ -185,6 +213,8 @@ pub fn run(cli: Cli) -> ExitCode {
         Command::Repair(args) => command::run(&args.remote, &args.robot, &args.repair()),
         Command::Eject(args) => command::run(&args.remote, &args.robot, &args.eject()),
         Command::Urdf(args) => urdf::run(&args),
+        Command::Record(args) => record::run(&args),
+        Command::Replay(args) => replay::run(&args),
     };
     match result {
         Ok(code) => code,

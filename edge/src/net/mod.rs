@@ -15,6 +15,9 @@
 //!   of [`newheel_schemas::codec`] with Zenoh's [`ZBytes`](zenoh::bytes::ZBytes)
 //!   and [`Encoding`](zenoh::bytes::Encoding); [`query_wants_json`] reads
 //!   the `?format=json` selector parameter.
+//! - [`record`]: [`record::record_live`], one robot's traffic into an
+//!   MCAP [`crate::record::Recorder`] (`newheel record`, `sim-agent
+//!   --record` in distributed mode).
 //! - [`logging`]: [`init_logging`], `tracing` to stderr filtered by
 //!   `RUST_LOG`.
 //!
@@ -27,6 +30,7 @@
 pub mod args;
 pub mod codec;
 pub mod logging;
+pub mod record;
 pub mod session;
 
 use std::path::PathBuf;

@@ -1,8 +1,11 @@
-//! What a scenario run records, for the results table, the JSON and the
-//! SVG plot.
+//! What a run records, for the results table, the JSON and the SVG plot:
+//! filled by the simulator as it runs, or rebuilt from an MCAP recording
+//! (`newheel replay`).
 
 use newheel_schemas::{MotionMode, Pose2};
 use serde::Serialize;
+
+use crate::model::RobotModel;
 
 /// One recorded instant.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -46,4 +49,21 @@ pub struct Trace {
     pub samples: Vec<Sample>,
     /// Phases.
     pub phases: Vec<PhaseMark>,
+}
+
+impl Trace {
+    /// An empty trace of `scenario` for the wheels of `model`.
+    pub fn for_model(scenario: &str, model: &RobotModel) -> Self {
+        Trace {
+            scenario: scenario.to_owned(),
+            wheel_ids: model.wheels().iter().map(|w| w.id.to_string()).collect(),
+            wheel_mounts: model
+                .wheels()
+                .iter()
+                .map(|w| (w.mount.x, w.mount.y))
+                .collect(),
+            samples: Vec::new(),
+            phases: Vec::new(),
+        }
+    }
 }
