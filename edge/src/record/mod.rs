@@ -356,10 +356,16 @@ impl<W: Write + Seek> Recorder<W> {
 
     /// Writes the last chunk, the summary and the indexes, and returns what
     /// was written.
-    pub fn finish(mut self) -> Result<RecordStats, RecordError> {
+    pub fn finish(self) -> Result<RecordStats, RecordError> {
+        self.finish_into().map(|(stats, _)| stats)
+    }
+
+    /// [`Recorder::finish`], also handing back the writer (e.g. an
+    /// in-memory `Cursor`).
+    pub fn finish_into(mut self) -> Result<(RecordStats, W), RecordError> {
         self.writer.finish()?;
         let mut w = self.writer.into_inner();
         w.flush().map_err(mcap::McapError::from)?;
-        Ok(self.stats)
+        Ok((self.stats, w))
     }
 }
