@@ -15,7 +15,7 @@ async fn omni_4_distributed_ends_where_fast_mode_does() {
     let opts = Options {
         listen: "tcp/127.0.0.1:0".to_owned(),
         narrate: false,
-        record: None,
+        record: Some(std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("omni-4-dist.mcap")),
     };
     let (dist, trace) = tokio::time::timeout(
         std::time::Duration::from_secs(90),
@@ -37,4 +37,23 @@ async fn omni_4_distributed_ends_where_fast_mode_does() {
     );
     assert_eq!(dist.modes, fast.modes);
     assert!(trace.samples.len() > 100);
+    // Recorded over Zenoh: every channel, closed cleanly.
+    let rec = newheel_edge::record::Recording::open(opts.record.as_ref().unwrap()).unwrap();
+    assert!(rec.complete);
+    for topic in [
+        "newheel/r1/status",
+        "newheel/sim/truth/r1",
+        "newheel/r1/wheel/w1/setpoint",
+        "newheel/r1/wheel/w4/state",
+        "newheel/r1/viz/scene",
+    ] {
+        assert!(rec.count(topic) > 10, "{topic}: {}", rec.count(topic));
+    }
+    let replayed = rec.trace(None).unwrap().samples.last().unwrap().pose;
+    let d = (replayed.x - dist.final_pose.x).hypot(replayed.y - dist.final_pose.y);
+    assert!(
+        d < 0.1,
+        "replayed end {replayed:?} vs {:?}",
+        dist.final_pose
+    );
 }

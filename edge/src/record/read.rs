@@ -5,7 +5,8 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use newheel_schemas::{Pose2, RobotId, RobotStatus, keys};
+use newheel_schemas::{MotionMode, Pose2, RobotId, keys};
+use serde::Deserialize;
 
 use super::RecordError;
 use crate::trace::{PhaseMark, Sample, Trace};
@@ -163,17 +164,17 @@ impl Recording {
             samples: Vec::new(),
             phases: Vec::new(),
         };
-        let mut latest: Option<RobotStatus> = None;
+        let mut latest: Option<StatusView> = None;
         for m in &self.messages {
             let truth = if m.topic == status_topic {
-                let st: RobotStatus = decode(m, "newheel.RobotStatus")?;
+                let st: StatusView = decode(m, "newheel.RobotStatus")?;
                 for w in &st.wheels {
-                    if !trace.wheel_ids.iter().any(|id| id == w.id.as_str()) {
-                        trace.wheel_ids.push(w.id.to_string());
+                    if !trace.wheel_ids.iter().any(|id| *id == w.id) {
+                        trace.wheel_ids.push(w.id.clone());
                         trace.wheel_mounts.push((w.mount.x, w.mount.y));
                     }
                 }
-                if let Some(goal) = st.goal
+                if let Some(goal) = st.goal.map(Pose2::from)
                     && trace.phases.last().is_none_or(|p| p.goal != goal)
                 {
                     trace.phases.push(PhaseMark {
@@ -188,7 +189,7 @@ impl Recording {
                 }
                 None
             } else if m.topic == truth_topic {
-                Some(decode::<Pose2>(m, "newheel.Pose2")?)
+                Some(Pose2::from(decode::<PoseView>(m, "newheel.Pose2")?))
             } else {
                 continue;
             };
@@ -199,14 +200,14 @@ impl Recording {
                 .map(|id| {
                     st.wheels
                         .iter()
-                        .find(|w| w.id.as_str() == id && w.online)
+                        .find(|w| w.id == *id && w.online)
                         .map_or(f64::NAN, |w| w.heading)
                 })
                 .collect();
             trace.samples.push(Sample {
                 t: (m.log_time.saturating_sub(t0)) as f64 * 1e-9,
-                pose: truth.unwrap_or(st.pose),
-                odom: st.pose,
+                pose: truth.unwrap_or(st.pose.into()),
+                odom: st.pose.into(),
                 mode: st.mode,
                 wheel_headings: headings,
                 wheel_forces: vec![f64::NAN; trace.wheel_ids.len()],
@@ -242,4 +243,57 @@ fn decode<T: serde::de::DeserializeOwned>(m: &Message, schema: &str) -> Result<T
         schema: schema.to_owned(),
         source,
     })
+}
+
+/// JSON writes a NaN (e.g. the heading of a wheel not yet heard from) as
+/// `null`; replay reads it back as NaN.
+fn nan_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+/// The parts of a recorded `RobotStatus` that a trace needs, read
+/// leniently (NaN written as `null`).
+#[derive(Debug, Deserialize)]
+struct StatusView {
+    mode: MotionMode,
+    pose: PoseView,
+    goal: Option<PoseView>,
+    wheels: Vec<WheelView>,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize)]
+struct PoseView {
+    #[serde(deserialize_with = "nan_if_null")]
+    x: f64,
+    #[serde(deserialize_with = "nan_if_null")]
+    y: f64,
+    #[serde(deserialize_with = "nan_if_null")]
+    theta: f64,
+}
+
+impl From<PoseView> for Pose2 {
+    fn from(p: PoseView) -> Self {
+        Pose2 {
+            x: p.x,
+            y: p.y,
+            theta: p.theta,
+        }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+struct WheelView {
+    id: String,
+    online: bool,
+    mount: MountView,
+    #[serde(deserialize_with = "nan_if_null")]
+    heading: f64,
+}
+
+#[derive(Debug, Deserialize)]
+struct MountView {
+    #[serde(deserialize_with = "nan_if_null")]
+    x: f64,
+    #[serde(deserialize_with = "nan_if_null")]
+    y: f64,
 }
