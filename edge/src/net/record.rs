@@ -194,7 +194,7 @@ where
         Some(r) => r,
         None => {
             // Everything queued before the stop marker is still written.
-            let _ = tokio::task::spawn_blocking(move || tx.send(None)).await;
+            let _ = tokio::task::spawn_blocking(move || tx.send(None).is_ok()).await;
             writer.await
         }
     };

@@ -377,10 +377,10 @@ mod tests {
         assert_eq!(v["timestamp"]["sec"], 1);
         assert_eq!(v["timestamp"]["nsec"], 500_000_000);
         assert!((v["rotation"]["z"].as_f64().unwrap() - 1.0).abs() < 1e-12);
-        let schema = schema(FRAME_TRANSFORM).unwrap();
+        let tf_schema = schema(FRAME_TRANSFORM).unwrap();
         for k in v.as_object().unwrap().keys() {
             assert!(
-                schema["properties"].get(k).is_some(),
+                tf_schema["properties"].get(k).is_some(),
                 "{k} not in the schema"
             );
         }

@@ -169,7 +169,7 @@ impl Recording {
             let truth = if m.topic == status_topic {
                 let st: StatusView = decode(m, "newheel.RobotStatus")?;
                 for w in &st.wheels {
-                    if !trace.wheel_ids.iter().any(|id| *id == w.id) {
+                    if !trace.wheel_ids.contains(&w.id) {
                         trace.wheel_ids.push(w.id.clone());
                         trace.wheel_mounts.push((w.mount.x, w.mount.y));
                     }
