@@ -43,7 +43,7 @@ pub struct BodyAgentConfig {
     pub status_period: Duration,
     /// Attempts at fetching a wheel's info.
     pub info_attempts: u32,
-    /// Timeout of one info query.
+    /// Timeout of the first info query; each retry doubles it.
     pub info_timeout: Duration,
     /// How long to look for another body of the same robot at start.
     pub duplicate_probe: Duration,
@@ -58,7 +58,10 @@ impl BodyAgentConfig {
             core,
             status_period: Duration::from_millis(100),
             info_attempts: 5,
-            info_timeout: Duration::from_millis(500),
+            // 100, 200, 400, 800, 1600 ms: a wheel whose queryable was not
+            // yet reachable when its token arrived joins ~100 ms later, not
+            // 500 ms later (the join-time tail in newheel-bench).
+            info_timeout: Duration::from_millis(100),
             duplicate_probe: Duration::from_millis(300),
             instance,
         }
@@ -178,8 +181,16 @@ fn spawn_fetch(
     let key = keys::wheel_info(&cfg.core.robot, &wheel);
     let (attempts, timeout) = (cfg.info_attempts, cfg.info_timeout);
     tokio::spawn(async move {
+        let mut timeout = timeout;
         for attempt in 1..=attempts {
-            let replies = match session.get(key.as_str()).timeout(timeout).await {
+            // No consolidation: the one reply we want streams in at once
+            // rather than waiting for every route to finish.
+            let replies = match session
+                .get(key.as_str())
+                .consolidation(zenoh::query::ConsolidationMode::None)
+                .timeout(timeout)
+                .await
+            {
                 Ok(r) => r,
                 Err(e) => {
                     tracing::warn!("{wheel}: info query failed: {e}");
@@ -208,6 +219,10 @@ fn spawn_fetch(
                 }
             }
             tracing::debug!("{wheel}: no info on attempt {attempt}");
+            timeout *= 2;
+            // Replies may end at once when no route to the queryable exists
+            // yet; give the declarations a moment to propagate.
+            tokio::time::sleep(Duration::from_millis(10)).await;
         }
         tracing::warn!("{wheel}: no info after {attempts} attempts; ignoring its token");
     });

@@ -6,7 +6,10 @@ use std::process::ExitCode;
 use clap::Parser;
 use newheel_wheel_agent::args::Args;
 
-#[tokio::main(flavor = "multi_thread", worker_threads = 2)]
+// One worker: a wheel agent's loop is one task (plus Zenoh's own runtimes),
+// and every extra worker thread costs resident memory (the ≤ 15 MB goal).
+// Multi-thread, not current_thread: Zenoh's sync paths need it.
+#[tokio::main(flavor = "multi_thread", worker_threads = 1)]
 async fn main() -> ExitCode {
     newheel_edge::net::init_logging();
     let args = Args::parse();

@@ -1,6 +1,7 @@
 //! Fleet scale: N robots × 4 wheels, every agent its own Zenoh session in
-//! this process, meshed on loopback through one router, all driving at
-//! once in real time. Measured on every setpoint the bodies publish, as a
+//! this process, a client of one router on loopback (the deployment that
+//! scales: peers would mesh by gossip, N² links), all driving at once in
+//! real time. Measured on every setpoint the bodies publish, as a
 //! peer beside the wheels receives it:
 //! - **on time**: delivered within one control period (20 ms) of when it
 //!   was computed. The body stamps each setpoint with its own monotonic
@@ -17,11 +18,11 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
-use newheel_edge::net::decode_sample;
+use newheel_edge::net::{Mode, ZenohArgs, decode_sample, open_session};
 use newheel_schemas::{Command, CommandReply, DriveCommand, RobotId, WheelSetpoint, WireFormat};
 
 use super::{Figure, Goal, Size, progress};
-use crate::net::{Agent, Hub, command, spawn_body, spawn_wheel, wait_status};
+use crate::net::{Agent, Hub, command, spawn_body_on, spawn_wheel_on, status};
 
 const PERIOD_S: f64 = 0.02;
 const MOUNTS: [(f64, f64); 4] = [(0.3, 0.3), (-0.3, 0.3), (-0.3, -0.3), (0.3, -0.3)];
@@ -65,31 +66,58 @@ struct Fleet {
     _agents: Vec<Agent>,
 }
 
+/// A client session of the hub: at fleet scale every agent is a Zenoh
+/// client of the router (as on a real deployment), not a peer: peers
+/// would mesh with one another by gossip, N² links.
+async fn client(hub: &Hub) -> Result<zenoh::Session> {
+    let mut args = ZenohArgs::loopback_test(false, vec![hub.endpoint.clone()]);
+    args.mode = Some(Mode::Client);
+    open_session(&args)
+        .await
+        .context("opening a client session")
+}
+
 async fn start(hub: &Hub, n: usize) -> Result<Fleet> {
     let mut set = tokio::task::JoinSet::new();
     for r in 0..n {
         let robot = format!("f{r}");
         let h = hub.clone();
         let rb = robot.clone();
-        set.spawn(async move { spawn_body(&h, &rb).await });
+        set.spawn(async move { Ok::<_, anyhow::Error>(spawn_body_on(client(&h).await?, &rb)) });
         for (k, (x, y)) in MOUNTS.iter().enumerate() {
             let h = hub.clone();
             let rb = robot.clone();
             let (x, y) = (*x, *y);
-            set.spawn(
-                async move { spawn_wheel(&h, &format!("w{}", k + 1), &rb, (x, y, 0.0)).await },
-            );
+            set.spawn(async move {
+                Ok::<_, anyhow::Error>(spawn_wheel_on(
+                    client(&h).await?,
+                    &format!("w{}", k + 1),
+                    &rb,
+                    (x, y, 0.0),
+                ))
+            });
         }
     }
     let mut agents = Vec::new();
     while let Some(a) = set.join_next().await {
-        agents.push(a.context("starting an agent")?);
+        agents.push(a.context("starting an agent")??);
     }
-    for r in 0..n {
-        wait_status(&hub.session, &format!("f{r}"), "four wheels online", |s| {
-            s.wheels.iter().filter(|w| w.online).count() == 4
-        })
-        .await;
+    // Wait (bounded) for every robot to see its four wheels; an overloaded
+    // machine may never get there, and then the figures say so.
+    let deadline = Instant::now() + Duration::from_secs(20);
+    let mut ready = 0;
+    while ready < n && Instant::now() < deadline {
+        let r = ready;
+        match status(&hub.session, &format!("f{r}")).await {
+            Some(s) if s.wheels.iter().filter(|w| w.online).count() == 4 => ready += 1,
+            _ => tokio::time::sleep(Duration::from_millis(50)).await,
+        }
+    }
+    if ready < n {
+        progress(
+            "fleet",
+            &format!("only {ready} of {n} robots saw their 4 wheels within 20 s; measuring anyway"),
+        );
     }
     Ok(Fleet { _agents: agents })
 }

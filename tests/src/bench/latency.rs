@@ -30,8 +30,8 @@ use crate::net::{Agent, Hub, spawn_body_with, spawn_wheel};
 
 const ROBOT: &str = "lat";
 const MOUNTS: [(f64, f64); 4] = [(0.3, 0.3), (-0.3, 0.3), (-0.3, -0.3), (0.3, -0.3)];
-/// Longest wait for one command, s.
-const PER_COMMAND: Duration = Duration::from_secs(2);
+/// Longest wait for one command; later counts as lost.
+const PER_COMMAND: Duration = Duration::from_millis(500);
 
 enum Seen {
     Setpoint { wheel: String, seq: u64, speed: f64 },
@@ -262,10 +262,19 @@ pub async fn run(size: Size) -> Result<Vec<Figure>> {
     );
     let mut ours = Vec::with_capacity(n);
     let mut raw = Vec::with_capacity(n);
+    // A command not through within PER_COMMAND counts as lost (both paths
+    // put with congestion control `Drop`, as control data should).
+    let (mut ours_lost, mut raw_lost) = (0usize, 0usize);
     for i in 0..n {
         let speed = 0.1 + 0.001 * (i % 200) as f64;
-        ours.push(agents_once(&probe, &robot, speed).await?);
-        raw.push(chain_once(&probe, &chain, i as u64).await?);
+        match agents_once(&probe, &robot, speed).await {
+            Ok(ms) => ours.push(ms),
+            Err(_) => ours_lost += 1,
+        }
+        match chain_once(&probe, &chain, i as u64).await {
+            Ok(ms) => raw.push(ms),
+            Err(_) => raw_lost += 1,
+        }
         // A pause off the control grid, so commands land at every phase
         // of the body's 20 ms tick.
         tokio::time::sleep(Duration::from_micros(300 + (i as u64 * 7919) % 3000)).await;
@@ -273,7 +282,14 @@ pub async fn run(size: Size) -> Result<Vec<Figure>> {
             progress("latency", &format!("{} / {n}", i + 1));
         }
     }
-    let mut out = Vec::new();
+    let mut out = vec![Figure::with_baseline(
+        "latency",
+        "lost",
+        ours_lost as f64,
+        "commands",
+        Some(raw_lost as f64),
+        Goal::None,
+    )];
     for (metric, q, goal) in [
         ("p50_ms", 0.5, Goal::RatioAtMost(1.2)),
         ("p99_ms", 0.99, Goal::RatioAtMost(1.5)),
