@@ -104,6 +104,12 @@ pub fn wheel_state_all(robot: &RobotId) -> String {
     format!("{ROOT}/{robot}/wheel/*/state")
 }
 
+/// `newheel/*/wheel/*/setpoint`: every setpoint of every robot (fleet
+/// monitoring).
+pub fn all_wheel_setpoints() -> String {
+    format!("{ROOT}/*/wheel/*/setpoint")
+}
+
 /// The robot id the hardware space uses; refused as a robot id by
 /// [`robot_id_allowed`].
 pub const HW: &str = "hw";

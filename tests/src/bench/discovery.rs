@@ -17,16 +17,13 @@ use anyhow::{Context, Result, bail};
 use newheel_edge::net::decode_sample;
 use newheel_schemas::{RobotId, RobotStatus, WheelId, WheelLimits, WheelState, keys};
 use newheel_wheel_agent::core::WheelCoreConfig;
-use zenoh::handlers::FifoChannel;
 
-use super::{Figure, Goal, Size, progress, quantile};
+use super::{Figure, Goal, Size, Sub, progress, quantile, subscribe};
 use crate::ChildGuard;
 use crate::net::{Hub, spawn_body, spawn_wheel, spawn_wheel_process};
 
 const ROBOT: &str = "disc";
 const TRIAL_TIMEOUT: Duration = Duration::from_secs(5);
-
-type Sub = zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>;
 
 /// Waits for a status in which `pred` holds; the instant it arrived.
 async fn status_until(
@@ -95,16 +92,8 @@ pub async fn run(size: Size) -> Result<Vec<Figure>> {
     let hub = Hub::start().await;
     let probe = hub.peer().await;
     let robot = RobotId::new(ROBOT)?;
-    let status = probe
-        .declare_subscriber(keys::status(&robot))
-        .with(FifoChannel::new(4096))
-        .await
-        .map_err(anyhow::Error::from_boxed)?;
-    let states = probe
-        .declare_subscriber(keys::wheel_state_all(&robot))
-        .with(FifoChannel::new(16_384))
-        .await
-        .map_err(anyhow::Error::from_boxed)?;
+    let status = subscribe(&probe, keys::status(&robot), 4096).await?;
+    let states = subscribe(&probe, keys::wheel_state_all(&robot), 16_384).await?;
     let _body = spawn_body(&hub, ROBOT).await;
     let mut others = Vec::new();
     for (id, x, y) in [("w1", 0.3, 0.3), ("w2", -0.3, 0.3), ("w3", -0.3, -0.3)] {

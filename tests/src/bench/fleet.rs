@@ -19,7 +19,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use newheel_edge::net::{Mode, ZenohArgs, decode_sample, open_session};
-use newheel_schemas::{Command, CommandReply, DriveCommand, RobotId, WheelSetpoint, WireFormat};
+use newheel_schemas::{Command, CommandReply, DriveCommand, WheelSetpoint, WireFormat, keys};
 
 use super::{Figure, Goal, Size, progress};
 use crate::net::{Agent, Hub, command, spawn_body_on, spawn_wheel_on, status};
@@ -162,7 +162,7 @@ async fn measure(n: usize, window: Duration) -> Result<Vec<Figure>> {
     let t0 = Instant::now();
     let _sub = hub
         .session
-        .declare_subscriber("newheel/*/wheel/*/setpoint")
+        .declare_subscriber(keys::all_wheel_setpoints())
         .callback(move |s| {
             let at = t0.elapsed().as_secs_f64();
             if let Ok(sp) = decode_sample::<WheelSetpoint>(&s)
@@ -195,7 +195,6 @@ async fn measure(n: usize, window: Duration) -> Result<Vec<Figure>> {
     } else {
         Goal::None
     };
-    let _ = RobotId::new("f0")?;
     Ok(vec![
         Figure::new("fleet", &format!("on_time_{n}_robots"), frac, "%", goal),
         Figure::new(

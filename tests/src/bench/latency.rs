@@ -22,10 +22,9 @@ use newheel_body_agent::BodyConfig;
 use newheel_edge::net::{decode_sample, encode_payload};
 use newheel_schemas::{DriveCommand, RobotId, WheelSetpoint, WheelState, WireFormat, keys};
 use zenoh::Session;
-use zenoh::handlers::FifoChannel;
 use zenoh::qos::{CongestionControl, Priority};
 
-use super::{Figure, Goal, Size, progress, quantile};
+use super::{Figure, Goal, Size, Sub, progress, quantile, subscribe};
 use crate::net::{Agent, Hub, spawn_body_with, spawn_wheel};
 
 const ROBOT: &str = "lat";
@@ -61,16 +60,8 @@ async fn start_robot(hub: &Hub, probe: &Session) -> Result<Robot> {
     for (k, (x, y)) in MOUNTS.iter().enumerate() {
         agents.push(spawn_wheel(hub, &format!("w{}", k + 1), ROBOT, (*x, *y, 0.0)).await);
     }
-    let setpoints = probe
-        .declare_subscriber(format!("newheel/{robot}/wheel/*/setpoint"))
-        .with(FifoChannel::new(16_384))
-        .await
-        .map_err(anyhow::Error::from_boxed)?;
-    let states = probe
-        .declare_subscriber(keys::wheel_state_all(&robot))
-        .with(FifoChannel::new(16_384))
-        .await
-        .map_err(anyhow::Error::from_boxed)?;
+    let setpoints = subscribe(probe, keys::wheel_setpoint_all(&robot), 16_384).await?;
+    let states = subscribe(probe, keys::wheel_state_all(&robot), 16_384).await?;
     Ok(Robot {
         _agents: agents,
         setpoints,
@@ -156,7 +147,7 @@ async fn agents_once(probe: &Session, r: &Robot, speed: f64) -> Result<f64> {
 /// The raw relay chain: `_relays` keep the relay tasks' sessions alive.
 struct Chain {
     _relays: Vec<tokio::task::JoinHandle<()>>,
-    back: zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+    back: Sub,
 }
 
 async fn relay(
@@ -164,11 +155,7 @@ async fn relay(
     from: String,
     to: Vec<String>,
 ) -> Result<tokio::task::JoinHandle<()>> {
-    let sub = session
-        .declare_subscriber(from)
-        .with(FifoChannel::new(1024))
-        .await
-        .map_err(anyhow::Error::from_boxed)?;
+    let sub = subscribe(&session, from, 1024).await?;
     Ok(tokio::spawn(async move {
         while let Ok(s) = sub.recv_async().await {
             let bytes = s.payload().to_bytes().to_vec();
@@ -197,11 +184,7 @@ async fn start_chain(hub: &Hub, probe: &Session) -> Result<Chain> {
             .await?,
         );
     }
-    let back = probe
-        .declare_subscriber("bench/chain/st/*")
-        .with(FifoChannel::new(1024))
-        .await
-        .map_err(anyhow::Error::from_boxed)?;
+    let back = subscribe(probe, "bench/chain/st/*".to_owned(), 1024).await?;
     Ok(Chain {
         _relays: relays,
         back,

@@ -22,6 +22,24 @@ pub mod tick;
 
 use serde::Serialize;
 
+/// A subscriber with a FIFO of its own size: the benches read every
+/// sample promptly and want none dropped silently.
+pub type Sub =
+    zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>;
+
+/// Subscribes `session` to `key` with a FIFO of `capacity` samples.
+pub async fn subscribe(
+    session: &zenoh::Session,
+    key: String,
+    capacity: usize,
+) -> anyhow::Result<Sub> {
+    session
+        .declare_subscriber(key)
+        .with(zenoh::handlers::FifoChannel::new(capacity))
+        .await
+        .map_err(anyhow::Error::from_boxed)
+}
+
 /// One measured figure: a JSON line.
 #[derive(Debug, Clone, Serialize)]
 pub struct Figure {
