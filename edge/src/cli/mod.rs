@@ -29,7 +29,7 @@ mod robots;
 mod solve;
 mod status;
 #[cfg(test)]
-mod testkit;
+pub(crate) mod testkit;
 mod urdf;
 mod wait;
 

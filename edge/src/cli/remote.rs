@@ -429,7 +429,7 @@ fn write_stdout(args: std::fmt::Arguments<'_>) -> Result<bool> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::cli::testkit::{STEP, fake_body, pair, robot, sample_status};
+    use crate::cli::testkit::{STEP, fake_body, pair, reply_value, robot, sample_status};
     use crate::net::{format_of, reply_format};
     use newheel_schemas::{ModeRequest, WheelId, command::WheelCommand};
     use tokio::time::timeout;
@@ -533,16 +533,7 @@ mod tests {
             while let Ok(query) = queryable.recv_async().await {
                 // Only JSON is served: a postcard request gets an error.
                 if reply_format(&query) == WireFormat::Json {
-                    let (payload, encoding) = encode_payload(&served, WireFormat::Json).unwrap();
-                    timeout(
-                        STEP,
-                        query
-                            .reply(query.key_expr().clone(), payload)
-                            .encoding(encoding),
-                    )
-                    .await
-                    .unwrap()
-                    .unwrap();
+                    reply_value(&query, &served, WireFormat::Json).await;
                 } else {
                     timeout(STEP, query.reply_err("JSON only"))
                         .await

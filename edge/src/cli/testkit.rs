@@ -17,6 +17,24 @@ use crate::net::{ZenohArgs, encode_payload, format_of, listening_locators, open_
 /// Bound on every await in the tests.
 pub const STEP: Duration = Duration::from_secs(10);
 
+/// Answers `query` with `value` in `format`, on the query's own key.
+pub async fn reply_value<T: serde::Serialize>(
+    query: &zenoh::query::Query,
+    value: &T,
+    format: WireFormat,
+) {
+    let (payload, encoding) = encode_payload(value, format).unwrap();
+    timeout(
+        STEP,
+        query
+            .reply(query.key_expr().clone(), payload)
+            .encoding(encoding),
+    )
+    .await
+    .unwrap()
+    .unwrap();
+}
+
 /// Two loopback peers: `a` listens, `b` connects to it.
 pub async fn pair() -> (Session, Session) {
     let a = timeout(STEP, open_session(&ZenohArgs::loopback_test(true, vec![])))
@@ -121,16 +139,7 @@ pub async fn fake_body(session: &Session, id: &str) -> tokio::task::JoinHandle<(
                 Command::Mode(m) => CommandReply::ack(format!("mode {}", m.mode.as_str())),
                 _ => CommandReply::ack("stopped"),
             };
-            let (payload, encoding) = encode_payload(&reply, WireFormat::Postcard).unwrap();
-            timeout(
-                STEP,
-                query
-                    .reply(query.key_expr().clone(), payload)
-                    .encoding(encoding),
-            )
-            .await
-            .unwrap()
-            .unwrap();
+            reply_value(&query, &reply, WireFormat::Postcard).await;
         }
     })
 }

@@ -305,7 +305,7 @@ pub(crate) fn report_wait(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::cli::testkit::{STEP, pair, robot, sample_status};
+    use crate::cli::testkit::{STEP, pair, reply_value, robot, sample_status};
     use crate::net::encode_payload;
     use newheel_schemas::{WireFormat, keys};
     use tokio::time::timeout;
@@ -382,17 +382,7 @@ mod tests {
         let serve = tokio::spawn(async move {
             while let Ok(query) = queryable.recv_async().await {
                 let status = served.lock().unwrap().clone();
-                let (payload, encoding) =
-                    encode_payload(&status, crate::net::reply_format(&query)).unwrap();
-                timeout(
-                    STEP,
-                    query
-                        .reply(query.key_expr().clone(), payload)
-                        .encoding(encoding),
-                )
-                .await
-                .unwrap()
-                .unwrap();
+                reply_value(&query, &status, crate::net::reply_format(&query)).await;
             }
         });
         let publisher = a.clone();

@@ -152,6 +152,7 @@ where
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::cli::testkit::reply_value;
     use crate::net::codec::{decode_query, decode_sample, encode_payload, query_wants_json};
     use newheel_schemas::{Twist2, WireFormat};
     use tokio::time::timeout;
@@ -240,16 +241,7 @@ mod tests {
                 } else {
                     WireFormat::Postcard
                 };
-                let (payload, encoding) = encode_payload(&asked.unwrap(), format).unwrap();
-                timeout(
-                    STEP,
-                    query
-                        .reply(query.key_expr().clone(), payload)
-                        .encoding(encoding),
-                )
-                .await
-                .unwrap()
-                .unwrap();
+                reply_value(&query, &asked.unwrap(), format).await;
             }
         });
         let (payload, encoding) = encode_payload(&twist(), WireFormat::Postcard).unwrap();
