@@ -52,8 +52,14 @@ impl Hub {
     /// Opens a router listening on `tcp/127.0.0.1:0` and reads its port
     /// back.
     pub async fn start() -> Hub {
+        Hub::start_with(Vec::new()).await
+    }
+
+    /// [`Hub::start`] with extra `--cfg KEY:VALUE` overrides.
+    pub async fn start_with(cfg: Vec<String>) -> Hub {
         let mut args = ZenohArgs::loopback_test(true, vec![]);
         args.mode = Some(newheel_edge::net::Mode::Router);
+        args.cfg = cfg;
         let session = within("opening the hub", open_session(&args))
             .await
             .expect("hub session");

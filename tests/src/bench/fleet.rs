@@ -1,17 +1,30 @@
-//! Fleet scale: N robots × 4 wheels, every agent its own Zenoh session in
-//! this process, a client of one router on loopback (the deployment that
-//! scales: peers would mesh by gossip, N² links), all driving at once in
-//! real time. Measured on every setpoint the bodies publish, as a
-//! peer beside the wheels receives it:
+//! Fleet scale: N robots × 4 wheels in this process, every session a Zenoh
+//! client of one router on loopback (the deployment that scales: peers
+//! would mesh by gossip, N² links), all driving at once in real time. Two
+//! layouts, each measured ([`Layout`]):
+//! - **a session per agent**: every setpoint and every wheel state crosses
+//!   loopback TCP twice, through the router;
+//! - **a session per robot**: the body and its four wheels share one
+//!   session (each agent's `run` takes the session it is given, as one
+//!   process per robot would); body ↔ wheel traffic stays in the session,
+//!   the setpoints reach the probe through the router.
+//!
+//! Measured on every setpoint the bodies publish, as a peer at the router
+//! receives it:
 //! - **on time**: delivered within one control period (20 ms) of when it
 //!   was computed. The body stamps each setpoint with its own monotonic
 //!   clock; the delay is the arrival time minus the stamp, less the
 //!   smallest such difference seen for that wheel (the clock offset plus
 //!   the transport floor). A setpoint never seen (a sequence gap) counts as
 //!   late;
-//! - **CPU**: this process's user + system time over the window, as a share
-//!   of one core, in total and per agent;
+//! - **CPU**: the process's user + system time over the window, as a share
+//!   of one core, in total and per agent; beside it, what the rest of the
+//!   machine's busy time meanwhile (`/proc/stat`, tick-sampled, so only
+//!   roughly), since the machine is shared;
 //! - **memory**: this process's resident set, in total and per agent.
+//!
+//! Each size and layout runs in a fresh child `newheel-bench` process, so
+//! that its CPU and memory are its own.
 
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
@@ -25,6 +38,14 @@ use super::{Figure, Goal, Size, progress};
 use crate::net::{Agent, Hub, command, spawn_body_on, spawn_wheel_on, status};
 
 const PERIOD_S: f64 = 0.02;
+/// Overrides the robot counts measured, e.g. `NEWHEEL_BENCH_FLEET=50` (for
+/// profiling one size).
+pub const ROBOTS_ENV: &str = "NEWHEEL_BENCH_FLEET";
+/// Measures one layout only: `agent` (a session per agent) or `robot` (a
+/// session per robot).
+pub const LAYOUT_ENV: &str = "NEWHEEL_BENCH_FLEET_LAYOUT";
+/// Set in the child process that measures one size and layout.
+const CHILD_ENV: &str = "NEWHEEL_BENCH_FLEET_CHILD";
 const MOUNTS: [(f64, f64); 4] = [(0.3, 0.3), (-0.3, 0.3), (-0.3, -0.3), (0.3, -0.3)];
 
 /// Per wheel: (arrival s, stamp s, seq) of each setpoint seen.
@@ -62,6 +83,40 @@ pub fn rss_mb(pid: &str) -> f64 {
         .map_or(f64::NAN, |kb| kb / 1024.0)
 }
 
+/// Extra `--cfg KEY:VALUE` overrides for every session (experiments),
+/// `;`-separated.
+pub const CFG_ENV: &str = "NEWHEEL_BENCH_FLEET_CFG";
+
+fn extra_cfg() -> Vec<String> {
+    std::env::var(CFG_ENV)
+        .map(|v| {
+            v.split(';')
+                .filter(|s| !s.trim().is_empty())
+                .map(str::to_owned)
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// Busy jiffies of the whole machine, summed over its cores
+/// (`/proc/stat`: everything but idle and iowait; 100 a second per core).
+fn machine_busy_jiffies() -> f64 {
+    let Ok(stat) = std::fs::read_to_string("/proc/stat") else {
+        return f64::NAN;
+    };
+    let v: Vec<f64> = stat
+        .lines()
+        .next()
+        .unwrap_or_default()
+        .split_whitespace()
+        .skip(1)
+        .take(8)
+        .filter_map(|x| x.parse().ok())
+        .collect();
+    let idle = v.get(3).copied().unwrap_or(f64::NAN) + v.get(4).copied().unwrap_or(0.0);
+    v.iter().sum::<f64>() - idle
+}
+
 struct Fleet {
     _agents: Vec<Agent>,
 }
@@ -72,35 +127,68 @@ struct Fleet {
 async fn client(hub: &Hub) -> Result<zenoh::Session> {
     let mut args = ZenohArgs::loopback_test(false, vec![hub.endpoint.clone()]);
     args.mode = Some(Mode::Client);
+    args.cfg = extra_cfg();
     open_session(&args)
         .await
         .context("opening a client session")
 }
 
-async fn start(hub: &Hub, n: usize) -> Result<Fleet> {
+/// How the agents of the fleet map onto Zenoh sessions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Layout {
+    /// Every agent its own client session: every setpoint and every state
+    /// crosses loopback TCP twice (agent → router → agent).
+    SessionPerAgent,
+    /// The body and the four wheel agents of a robot share one client
+    /// session (every agent's `run` takes the session it is given): body ↔
+    /// wheel traffic stays inside the session, only what a remote
+    /// subscriber (the probe) asks for crosses to the router.
+    SessionPerRobot,
+}
+
+impl Layout {
+    /// What the layout adds to a metric's name.
+    fn suffix(self) -> &'static str {
+        match self {
+            Layout::SessionPerAgent => "",
+            Layout::SessionPerRobot => "_robot_sessions",
+        }
+    }
+
+    fn describe(self) -> &'static str {
+        match self {
+            Layout::SessionPerAgent => "one session per agent",
+            Layout::SessionPerRobot => "one session per robot",
+        }
+    }
+}
+
+async fn start(hub: &Hub, n: usize, layout: Layout) -> Result<Fleet> {
     let mut set = tokio::task::JoinSet::new();
     for r in 0..n {
         let robot = format!("f{r}");
         let h = hub.clone();
-        let rb = robot.clone();
-        set.spawn(async move { Ok::<_, anyhow::Error>(spawn_body_on(client(&h).await?, &rb)) });
-        for (k, (x, y)) in MOUNTS.iter().enumerate() {
-            let h = hub.clone();
-            let rb = robot.clone();
-            let (x, y) = (*x, *y);
-            set.spawn(async move {
-                Ok::<_, anyhow::Error>(spawn_wheel_on(
-                    client(&h).await?,
+        set.spawn(async move {
+            let body = client(&h).await?;
+            let mut agents = vec![spawn_body_on(body.clone(), &robot)];
+            for (k, (x, y)) in MOUNTS.iter().enumerate() {
+                let session = match layout {
+                    Layout::SessionPerRobot => body.clone(),
+                    Layout::SessionPerAgent => client(&h).await?,
+                };
+                agents.push(spawn_wheel_on(
+                    session,
                     &format!("w{}", k + 1),
-                    &rb,
-                    (x, y, 0.0),
-                ))
-            });
-        }
+                    &robot,
+                    (*x, *y, 0.0),
+                ));
+            }
+            Ok::<_, anyhow::Error>(agents)
+        });
     }
     let mut agents = Vec::new();
     while let Some(a) = set.join_next().await {
-        agents.push(a.context("starting an agent")??);
+        agents.extend(a.context("starting a robot")??);
     }
     // Wait (bounded) for every robot to see its four wheels; an overloaded
     // machine may never get there, and then the figures say so.
@@ -136,25 +224,37 @@ fn on_time(seen: &HashMap<String, Vec<(f64, f64, u64)>>) -> (u64, u64) {
     (ok, expected)
 }
 
-async fn measure(n: usize, window: Duration) -> Result<Vec<Figure>> {
-    progress("fleet", &format!("{n} robot(s): starting {} agents", 5 * n));
-    let hub = Hub::start().await;
-    let fleet = start(&hub, n).await?;
+async fn measure(n: usize, window: Duration, layout: Layout) -> Result<Vec<Figure>> {
+    progress(
+        "fleet",
+        &format!(
+            "{n} robot(s), {}: starting {} agents",
+            layout.describe(),
+            5 * n
+        ),
+    );
+    let hub = Hub::start_with(extra_cfg()).await;
+    let fleet = start(&hub, n, layout).await?;
+    let drive = Command::Drive(DriveCommand {
+        vx: 0.2,
+        vy: 0.0,
+        wz: 0.1,
+        duration: Some(window.as_secs_f64() + 60.0),
+    });
+    // A robot whose wheels the watchdog dropped while 250 sessions were
+    // starting refuses to drive until their states resume: ask again, for
+    // a bounded time.
+    let deadline = Instant::now() + Duration::from_secs(20);
     for r in 0..n {
-        let reply = command(
-            &hub.session,
-            &format!("f{r}"),
-            &Command::Drive(DriveCommand {
-                vx: 0.2,
-                vy: 0.0,
-                wz: 0.1,
-                duration: Some(window.as_secs_f64() + 30.0),
-            }),
-            WireFormat::Postcard,
-        )
-        .await;
-        if !matches!(reply, CommandReply::Ack { .. }) {
-            bail!("robot f{r} refused to drive: {reply:?}");
+        loop {
+            let reply = command(&hub.session, &format!("f{r}"), &drive, WireFormat::Postcard).await;
+            if matches!(reply, CommandReply::Ack { .. }) {
+                break;
+            }
+            if Instant::now() > deadline {
+                bail!("robot f{r} refused to drive: {reply:?}");
+            }
+            tokio::time::sleep(Duration::from_millis(100)).await;
         }
     }
     let seen: Seen = Arc::default();
@@ -177,9 +277,12 @@ async fn measure(n: usize, window: Duration) -> Result<Vec<Figure>> {
         .map_err(anyhow::Error::from_boxed)?;
     progress("fleet", &format!("{n} robot(s): measuring for {window:?}"));
     let cpu0 = cpu_seconds();
+    let busy0 = machine_busy_jiffies();
     let w0 = Instant::now();
     tokio::time::sleep(window).await;
-    let cpu = (cpu_seconds() - cpu0) / w0.elapsed().as_secs_f64();
+    let elapsed = w0.elapsed().as_secs_f64();
+    let cpu = (cpu_seconds() - cpu0) / elapsed;
+    let machine = (machine_busy_jiffies() - busy0) / 100.0 / elapsed;
     drop(_sub);
     let rss = rss_mb("self");
     let (ok, expected) = seen.lock().map(|m| on_time(&m)).unwrap_or((0, 0));
@@ -195,33 +298,53 @@ async fn measure(n: usize, window: Duration) -> Result<Vec<Figure>> {
     } else {
         Goal::None
     };
+    let sfx = layout.suffix();
     Ok(vec![
-        Figure::new("fleet", &format!("on_time_{n}_robots"), frac, "%", goal),
         Figure::new(
             "fleet",
-            &format!("setpoints_{n}_robots"),
+            &format!("on_time_{n}_robots{sfx}"),
+            frac,
+            "%",
+            goal,
+        ),
+        Figure::new(
+            "fleet",
+            &format!("setpoints_{n}_robots{sfx}"),
             expected as f64,
             "count",
             Goal::None,
         ),
         Figure::new(
             "fleet",
-            &format!("cpu_{n}_robots"),
+            &format!("cpu_{n}_robots{sfx}"),
             100.0 * cpu,
             "% of a core",
             Goal::None,
         ),
         Figure::new(
             "fleet",
-            &format!("cpu_per_agent_{n}_robots"),
+            &format!("cpu_per_agent_{n}_robots{sfx}"),
             100.0 * cpu / agents,
             "% of a core",
             Goal::None,
         ),
-        Figure::new("fleet", &format!("rss_{n}_robots"), rss, "MB", Goal::None),
         Figure::new(
             "fleet",
-            &format!("rss_per_agent_{n}_robots"),
+            &format!("machine_cpu_{n}_robots{sfx}"),
+            100.0 * machine,
+            "% of a core",
+            Goal::None,
+        ),
+        Figure::new(
+            "fleet",
+            &format!("rss_{n}_robots{sfx}"),
+            rss,
+            "MB",
+            Goal::None,
+        ),
+        Figure::new(
+            "fleet",
+            &format!("rss_per_agent_{n}_robots{sfx}"),
             rss / agents,
             "MB",
             Goal::None,
@@ -232,12 +355,77 @@ async fn measure(n: usize, window: Duration) -> Result<Vec<Figure>> {
 /// Runs the benchmark.
 pub async fn run(size: Size) -> Result<Vec<Figure>> {
     let mut out = Vec::new();
-    let ns: &[usize] = match size {
-        Size::Quick => &[1, 10],
-        Size::Full => &[1, 10, 50],
+    let ns: Vec<usize> = match std::env::var(ROBOTS_ENV) {
+        Ok(v) => v
+            .split(',')
+            .map(|n| n.trim().parse::<usize>())
+            .collect::<Result<_, _>>()
+            .with_context(|| format!("{ROBOTS_ENV}={v:?}: want robot counts, e.g. 50 or 1,10"))?,
+        Err(_) => match size {
+            Size::Quick => vec![1, 10],
+            Size::Full => vec![1, 10, 50],
+        },
     };
-    for &n in ns {
-        out.extend(measure(n, Duration::from_secs(size.pick(3, 10))).await?);
+    // Only the named layout when the variable is set (for profiling).
+    let layouts: Vec<Layout> = match std::env::var(LAYOUT_ENV).as_deref() {
+        Ok("agent") => vec![Layout::SessionPerAgent],
+        Ok("robot") => vec![Layout::SessionPerRobot],
+        Ok(v) => bail!("{LAYOUT_ENV}={v:?}: want agent or robot"),
+        Err(_) => vec![Layout::SessionPerAgent, Layout::SessionPerRobot],
+    };
+    let child = std::env::var_os(CHILD_ENV).is_some();
+    for layout in layouts {
+        for &n in &ns {
+            // --quick: the shared-session layout only at 10 robots.
+            if size == Size::Quick
+                && layout == Layout::SessionPerRobot
+                && std::env::var(ROBOTS_ENV).is_err()
+                && n != 10
+            {
+                continue;
+            }
+            let window = Duration::from_secs(size.pick(3, 10));
+            if child {
+                out.extend(measure(n, window, layout).await?);
+            } else {
+                out.extend(in_child(n, layout, size).await?);
+            }
+        }
     }
     Ok(out)
+}
+
+/// Runs one size and layout in a fresh `newheel-bench` process, so that its
+/// CPU and memory are its own (an allocator keeps what an earlier, larger
+/// fleet used), and returns its figures.
+async fn in_child(n: usize, layout: Layout, size: Size) -> Result<Vec<Figure>> {
+    let exe = std::env::current_exe().context("locating newheel-bench")?;
+    let mut cmd = tokio::process::Command::new(exe);
+    if size == Size::Quick {
+        cmd.arg("--quick");
+    }
+    let out = cmd
+        .arg("fleet")
+        .env(CHILD_ENV, "1")
+        .env(ROBOTS_ENV, n.to_string())
+        .env(
+            LAYOUT_ENV,
+            match layout {
+                Layout::SessionPerAgent => "agent",
+                Layout::SessionPerRobot => "robot",
+            },
+        )
+        .stdin(std::process::Stdio::null())
+        .stderr(std::process::Stdio::inherit())
+        .kill_on_drop(true)
+        .output()
+        .await
+        .context("running a fleet measurement in a child process")?;
+    if !out.status.success() {
+        bail!("the fleet child for {n} robot(s) failed: {}", out.status);
+    }
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str::<Figure>(l).context("reading a child's figure"))
+        .collect()
 }

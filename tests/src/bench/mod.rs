@@ -20,7 +20,7 @@ pub mod memory;
 pub mod sim;
 pub mod tick;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// A subscriber with a FIFO of its own size: the benches read every
 /// sample promptly and want none dropped silently.
@@ -41,7 +41,7 @@ pub async fn subscribe(
 }
 
 /// One measured figure: a JSON line.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Figure {
     /// Which benchmark, e.g. `latency`.
     pub bench: String,
