@@ -49,6 +49,16 @@ pub struct Args {
     /// Go-to planner: largest yaw rate, rad/s.
     #[arg(long, default_value_t = 0.8)]
     pub max_yaw_rate: f64,
+    /// Eject a wheel as soon as the failure strategy calls it a liability
+    /// (more drag than the other wheels can carry, or no feasible motion
+    /// with it), without waiting for an operator's `newheel eject`.
+    #[arg(long)]
+    pub auto_eject: bool,
+    /// Turn off the body's failure detectors (forward-kinematics residual
+    /// and heading tracking). Failures the wheels detect or report are
+    /// still acted on.
+    #[arg(long)]
+    pub no_detect: bool,
     /// Zenoh connection.
     #[command(flatten)]
     pub zenoh: ZenohArgs,
@@ -77,6 +87,10 @@ impl Args {
         core.cmd_vel_timeout = self.cmd_vel_timeout;
         core.planner.max_speed = self.max_speed;
         core.planner.max_yaw_rate = self.max_yaw_rate;
+        core.auto_eject = self.auto_eject;
+        if self.no_detect {
+            core.detection = None;
+        }
         if let Some(path) = &self.description {
             let model = RobotDescription::load_model(path)
                 .with_context(|| format!("reading {}", path.display()))?;

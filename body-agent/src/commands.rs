@@ -237,6 +237,7 @@ impl BodyCore {
                 self.known_wheel(&w.wheel)?;
                 if let Some(e) = self.roster.get_mut(&w.wheel) {
                     e.operator = FailureFlags::HEALTHY;
+                    e.detected = FailureFlags::HEALTHY;
                 }
                 let still = self
                     .roster

@@ -10,16 +10,18 @@
 
 use std::collections::VecDeque;
 
+use newheel_edge::detect::{BodyDetection, BodyDetectorConfig, BodyDetectors, Observation};
 use newheel_edge::kinematics::{Odometry, WheelMeasurement, wheel_feedforward};
 use newheel_edge::model::{BodyParams, RobotModel};
 use newheel_edge::planner::{Planner, PlannerConfig, rate_limit};
 use newheel_edge::strategy::{ModeSolution, TerrainParams, solve_mode};
 use newheel_edge::tick::ControlCore;
 use newheel_schemas::{
-    DriveCommand, FailureKind, Fault, InstanceId, ModeRequest, MotionMode, Pose2, RobotId, Twist2,
-    Vec2, WheelId, WheelInfo, WheelSetpoint, WheelState,
+    DriveCommand, FailureKind, Fault, FaultDetection, InstanceId, ModeRequest, MotionMode, Pose2,
+    RobotId, Twist2, Vec2, WheelId, WheelInfo, WheelSetpoint, WheelState,
 };
 
+use crate::detection::DetectionRecord;
 use crate::roster::{Refusal, Roster};
 
 /// How many fault-log entries the status keeps.
@@ -58,6 +60,12 @@ pub struct BodyConfig {
     pub terrain: TerrainParams,
     /// Body mass properties.
     pub body: BodyParams,
+    /// The body's failure detectors; `None` turns them off (wheels' own
+    /// detections are still acted on).
+    pub detection: Option<BodyDetectorConfig>,
+    /// Eject a wheel as soon as the strategy recommends it (more drag than
+    /// the others can carry, or no feasible motion with it).
+    pub auto_eject: bool,
 }
 
 impl BodyConfig {
@@ -76,6 +84,8 @@ impl BodyConfig {
             planner: PlannerConfig::default(),
             terrain: TerrainParams::default(),
             body: BodyParams::default(),
+            detection: Some(BodyDetectorConfig::default()),
+            auto_eject: false,
         }
     }
 }
@@ -182,6 +192,10 @@ pub struct BodyCore {
     pub(crate) faults: VecDeque<Fault>,
     pub(crate) mode: MotionMode,
     pub(crate) now: f64,
+    pub(crate) detectors: Option<BodyDetectors>,
+    pub(crate) observations: Vec<Observation>,
+    pub(crate) fired: Vec<BodyDetection>,
+    pub(crate) detections: VecDeque<DetectionRecord>,
 }
 
 impl BodyCore {
@@ -209,6 +223,10 @@ impl BodyCore {
             faults: VecDeque::new(),
             mode: MotionMode::Immobile,
             now: 0.0,
+            detectors: None,
+            observations: Vec::new(),
+            fired: Vec::new(),
+            detections: VecDeque::new(),
         }
     }
 
@@ -243,6 +261,16 @@ impl BodyCore {
         kind: Option<FailureKind>,
         message: String,
     ) {
+        self.log_fault_with(wheel, kind, message, None);
+    }
+
+    pub(crate) fn log_fault_with(
+        &mut self,
+        wheel: Option<WheelId>,
+        kind: Option<FailureKind>,
+        message: String,
+        detection: Option<FaultDetection>,
+    ) {
         if self.faults.len() == FAULT_LOG_LEN {
             self.faults.pop_front();
         }
@@ -251,6 +279,7 @@ impl BodyCore {
             wheel,
             kind,
             message,
+            detection,
         });
     }
 
@@ -325,16 +354,25 @@ impl BodyCore {
         match self.roster.check(&self.cfg.robot, &self.cfg.body, &info) {
             Ok(()) => {
                 let known = self.roster.get(&id).is_some();
+                let detections = info.detections.clone();
                 let changed = self.roster.admit(info, self.now);
                 if !known {
                     out.push(BodyAction::Log(format!("{id}: joined")));
                     self.log_fault(Some(id.clone()), None, format!("{id} joined"));
                 }
                 if changed {
+                    let before = self.mode;
                     self.reconfigure(
                         out,
                         &format!("{id} {}", if known { "changed" } else { "joined" }),
                     );
+                    let a = self.adaptation(&id, before);
+                    if let Some(e) = self.roster.get_mut(&id) {
+                        e.adaptation = Some(a);
+                    }
+                }
+                if !detections.is_empty() {
+                    self.log_wheel_detections(&id, &detections, out);
                 }
             }
             Err(Refusal::Stale) => {}
@@ -390,10 +428,17 @@ impl BodyCore {
             );
         }
         if back || flags_changed {
+            let before = self.mode;
             self.reconfigure(
                 out,
                 &format!("{wheel} {}", if back { "back" } else { "flags changed" }),
             );
+            if flags_changed {
+                let a = self.adaptation(&wheel, before);
+                if let Some(e) = self.roster.get_mut(&wheel) {
+                    e.adaptation = Some(a);
+                }
+            }
         }
     }
 
@@ -406,6 +451,7 @@ impl BodyCore {
         if wheels.is_empty() {
             self.control = None;
             self.mode = MotionMode::Immobile;
+            self.reset_detectors();
             out.push(BodyAction::Log(format!(
                 "reconfigured ({reason}): no wheels"
             )));
@@ -471,6 +517,10 @@ impl BodyCore {
             self.log_fault(None, None, summary.clone());
         }
         out.push(BodyAction::Log(summary));
+        self.reset_detectors();
+        if self.auto_eject(out) {
+            self.reconfigure(out, "auto-ejection");
+        }
     }
 
     fn watchdog(&mut self, now: f64, out: &mut Vec<BodyAction>) {
@@ -556,6 +606,7 @@ impl BodyCore {
         }
         self.watchdog(now, out);
         let wanted = self.wanted_twist(now, dt);
+        self.observe();
         let lifetime = self.cfg.setpoint_lifetime;
         let Some(control) = self.control.as_mut() else {
             self.last_cmd = Twist2::ZERO;
@@ -630,6 +681,7 @@ impl BodyCore {
         for (wheel, setpoint) in targets {
             out.push(BodyAction::Setpoint { wheel, setpoint });
         }
+        self.run_detectors(now, out);
     }
 
     /// When the shell should run an extra tick for a `cmd_vel` that came

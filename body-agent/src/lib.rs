@@ -12,6 +12,8 @@
 //! - [`core`] — the state machine: events in, actions out, time passed in;
 //!   reconfiguration, watchdog and the control tick.
 //! - [`commands`] — operator commands, validated before anything changes.
+//! - [`detection`] — automatic failure detection (the wheels' and the
+//!   body's own detectors) and adaptation, with `auto_eject`.
 //! - [`status`] — the robot's status.
 //! - [`agent`] — the Zenoh shell: `run(config, session, shutdown)`.
 //! - [`args`] — the command line.
@@ -20,8 +22,10 @@ pub mod agent;
 pub mod args;
 pub mod commands;
 pub mod core;
+pub mod detection;
 pub mod roster;
 pub mod status;
 
 pub use agent::{BodyAgentConfig, run};
 pub use core::{BodyAction, BodyConfig, BodyCore, BodyEvent};
+pub use detection::DetectionRecord;

@@ -6,7 +6,8 @@ use std::collections::{BTreeMap, BTreeSet};
 
 use newheel_edge::model::{BodyParams, ModelError, RobotModel, Wheel};
 use newheel_schemas::{
-    FailureFlags, InstanceId, PROTOCOL_VERSION, RobotId, WheelId, WheelInfo, WheelState,
+    Adaptation, Detector, FailureFlags, FailureKind, InstanceId, PROTOCOL_VERSION, RobotId,
+    WheelId, WheelInfo, WheelState,
 };
 
 /// The state period a wheel may advertise, s: faster or slower is clamped.
@@ -25,23 +26,35 @@ pub struct Entry {
     pub online: bool,
     /// Failures an operator declared (merged with what it reports).
     pub operator: FailureFlags,
+    /// Failures the body's detectors found (latched until a repair).
+    pub detected: FailureFlags,
+    /// The wheel's own detections already logged (detector, kind).
+    pub logged: Vec<(Detector, FailureKind)>,
+    /// What the last reconfiguration for its flags did, for the log entry
+    /// of the detection behind it (which arrives with its info).
+    pub adaptation: Option<Adaptation>,
     /// Ejected: no longer part of the model.
     pub ejected: bool,
 }
 
 impl Entry {
-    /// Its failure flags as the model sees them: reported or declared.
+    /// Its failure flags as the model sees them: reported, declared or
+    /// detected by the body (a reported stuck angle wins, then a declared
+    /// one).
     pub fn failures(&self) -> FailureFlags {
         let r = self.info.failures;
         let o = self.operator;
+        let d = self.detected;
         FailureFlags {
-            steer_failed: r.steer_failed || o.steer_failed,
+            steer_failed: r.steer_failed || o.steer_failed || d.steer_failed,
             steer_angle: if r.steer_failed {
                 r.steer_angle
-            } else {
+            } else if o.steer_failed {
                 o.steer_angle
+            } else {
+                d.steer_angle
             },
-            drive_failed: r.drive_failed || o.drive_failed,
+            drive_failed: r.drive_failed || o.drive_failed || d.drive_failed,
         }
     }
 
@@ -225,6 +238,9 @@ impl Roster {
                         heard_at: now,
                         online: true,
                         operator: FailureFlags::HEALTHY,
+                        detected: FailureFlags::HEALTHY,
+                        logged: Vec::new(),
+                        adaptation: None,
                         ejected: false,
                     },
                 );
@@ -283,6 +299,7 @@ mod tests {
             failures: FailureFlags::HEALTHY,
             state_period: 0.02,
             rev: 1,
+            detections: Vec::new(),
         }
     }
 

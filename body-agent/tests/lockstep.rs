@@ -9,8 +9,8 @@ use std::collections::HashSet;
 use newheel_body_agent::{BodyAction, BodyConfig, BodyCore, BodyEvent};
 use newheel_schemas::{
     Command, CommandReply, Coupling, DriveCommand, ErrorCode, FailCommand, FailureKind,
-    GotoCommand, InstanceId, ModeCommand, ModeRequest, MotionMode, Mount, RobotId, WheelCommand,
-    WheelId, WheelLimits,
+    GotoCommand, InstanceId, ModeCommand, ModeRequest, MotionMode, Mount, RobotId, SensorReading,
+    WheelCommand, WheelId, WheelLimits,
 };
 use newheel_wheel_agent::core::{WheelAction, WheelCore, WheelCoreConfig, WheelEvent};
 use newheel_wheel_agent::hardware::{Hardware, IdealHardware};
@@ -20,6 +20,8 @@ struct Module {
     hw: IdealHardware,
     /// Deliver this module's states to the body (false = frozen).
     talking: bool,
+    /// The sensors stopped updating: this reading repeats.
+    stale: Option<SensorReading>,
 }
 
 struct World {
@@ -57,6 +59,7 @@ impl World {
             core: WheelCore::new(cfg),
             hw: IdealHardware::new(WheelLimits::default()),
             talking: true,
+            stale: None,
         };
         let mut acts = Vec::new();
         m.core.handle(
@@ -179,7 +182,8 @@ impl World {
     fn step(&mut self) {
         self.t += self.dt;
         for i in 0..self.modules.len() {
-            let s = self.modules[i].hw.read(self.t);
+            let fresh = self.modules[i].hw.read(self.t);
+            let s = self.modules[i].stale.unwrap_or(fresh);
             let mut acts = Vec::new();
             self.modules[i]
                 .core
@@ -276,6 +280,46 @@ fn reconfigures_on_join_leave_failure_and_ejection() {
     let i = w.index("w1");
     let s = w.modules[i].hw.read(w.t);
     assert!(s.wheel_speed.abs() < 1e-3);
+}
+
+#[test]
+fn a_wheel_whose_sensors_freeze_flags_itself_and_the_body_logs_the_evidence() {
+    let mut w = World::square();
+    w.command(goto(2.0, 0.0, 0.0));
+    w.run_for(1.0);
+    let t = w.t;
+    w.modules[1].stale = Some(w.modules[1].hw.read(t));
+    w.run_for(0.3);
+    let s = w.body.status(w.t);
+    let w2 = s.wheels.iter().find(|x| x.id.as_str() == "w2").unwrap();
+    assert!(w2.steer_failed && w2.drive_failed, "{w2:?}");
+    let fault = s
+        .faults
+        .iter()
+        .find(|f| f.detection.is_some())
+        .expect("a detection in the faults");
+    let d = fault.detection.unwrap();
+    assert_eq!(fault.wheel.as_ref().map(|x| x.as_str()), Some("w2"));
+    assert_eq!(fault.kind, Some(FailureKind::Both));
+    assert_eq!(d.by, newheel_schemas::DetectedBy::Wheel);
+    assert_eq!(
+        d.evidence.detector,
+        newheel_schemas::Detector::SensorDropout
+    );
+    assert!(d.evidence.value > d.evidence.threshold);
+    assert_eq!(d.action.mode_before, MotionMode::Omni);
+    assert_eq!(d.action.mode_after, MotionMode::DeadDrag);
+    // Logged once, however many states and infos follow.
+    w.run_for(0.5);
+    let n = w
+        .body
+        .status(w.t)
+        .faults
+        .iter()
+        .filter(|f| f.detection.is_some())
+        .count();
+    assert_eq!(n, 1);
+    assert_eq!(w.body.detections().count(), 1);
 }
 
 #[test]

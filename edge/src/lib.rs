@@ -18,6 +18,9 @@
 //!   twist; the feasible set is their null space (Fig. 6).
 //! - [`strategy`] — the failure decision tree (Fig. 2, V-B to V-D), drag
 //!   force sharing (eqs. 15-16), static loads and ejection advice.
+//! - [`detect`] — the body's failure detectors: leave-one-out
+//!   forward-kinematics residual (drive) and heading tracking (steering),
+//!   threshold + persistence.
 //! - [`planner`] — the reactive go-to-pose planner (IV-C).
 //! - [`tick`] — one control tick (mode projection → IK → FK) as the agents
 //!   run it.
@@ -34,6 +37,7 @@
 
 pub mod cli;
 pub mod description;
+pub mod detect;
 pub mod geom;
 pub mod kinematics;
 pub mod model;

@@ -187,6 +187,7 @@ mod regression_skip_serializing_if_breaks_postcard {
                 wheel: None,
                 kind: None,
                 message: "x".into(),
+                detection: None,
             }],
         };
         round_trip(status);

@@ -16,6 +16,8 @@
 //! - [`hardware`] — a module's hardware interface (`Coupling`,
 //!   `ActuatorCommand`, `SensorReading`), keyed by module id.
 //! - [`command`] — `Command` and `CommandReply`, the mode names.
+//! - [`detect`] — automatic failure detection: `Detection`, `Evidence`,
+//!   who detected it and the `Adaptation` that followed.
 //! - [`sim`] — control requests to the simulator.
 //! - [`status`] — `RobotStatus`.
 //! - [`record`] — recording-only messages (`Odometry`, `ModeChange`).
@@ -27,6 +29,7 @@
 
 pub mod codec;
 pub mod command;
+pub mod detect;
 pub mod geometry;
 pub mod hardware;
 pub mod ids;
@@ -41,6 +44,7 @@ pub use command::{
     Command, CommandReply, DriveCommand, ErrorCode, FailCommand, GotoCommand, ModeCommand,
     ModeRequest, MotionMode, WheelCommand,
 };
+pub use detect::{Adaptation, DetectedBy, Detection, Detector, Evidence, FaultDetection};
 pub use geometry::{Mount, Pose2, Twist2, Vec2};
 pub use hardware::{ActuatorCommand, Coupling, FaultBits, SensorReading};
 pub use ids::{IdError, InstanceId, RobotId, WheelId};
@@ -52,4 +56,4 @@ pub use wheel::{FailureFlags, FailureKind, WheelInfo, WheelLimits, WheelSetpoint
 /// The wire protocol version. Bumped on any incompatible change to a
 /// message; a peer that sees another version refuses the message with
 /// [`ErrorCode::Version`].
-pub const PROTOCOL_VERSION: u16 = 1;
+pub const PROTOCOL_VERSION: u16 = 2;

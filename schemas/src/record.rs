@@ -160,7 +160,25 @@ pub fn json_schema(name: &str) -> Option<serde_json::Value> {
                 "t": num("body time, s"),
                 "wheel": {"type": ["string", "null"], "description": "wheel id"},
                 "kind": {"type": ["string", "null"], "description": "steer, drive or both"},
-                "message": string("what happened and why")
+                "message": string("what happened and why"),
+                "detection": {
+                    "type": ["object", "null"],
+                    "description": "for an automatic detection: who found it (by: wheel or body), the evidence (detector, value, threshold, persisted_s) and the action taken (mode_before, mode_after, drag_strategy, eject_recommended, ejected)",
+                    "properties": {
+                        "by": string("wheel or body"),
+                        "evidence": {"type": "object", "properties": {
+                            "detector": string("which detector fired"),
+                            "value": num("the signal when it fired, in the detector's unit"),
+                            "threshold": num("the threshold it crossed"),
+                            "persisted_s": num("how long it stayed past it, s")}},
+                        "action": {"type": "object", "properties": {
+                            "mode_before": mode(),
+                            "mode_after": mode(),
+                            "drag_strategy": boolean("a dragged wheel's load is shared"),
+                            "eject_recommended": boolean("ejection recommended"),
+                            "ejected": boolean("the wheel was ejected")}}
+                    }
+                }
             }),
         ),
         _ => return None,
@@ -261,6 +279,7 @@ mod tests {
             wheel: None,
             kind: None,
             message: String::new(),
+            detection: None,
         };
         keys_match(schema_names::FAULT, serde_json::to_value(f).unwrap());
         assert!(json_schema("newheel.Nothing").is_none());

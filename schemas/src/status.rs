@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::command::{ModeRequest, MotionMode};
+use crate::detect::FaultDetection;
 use crate::geometry::{Mount, Pose2, Twist2, Vec2};
 use crate::ids::{RobotId, WheelId};
 use crate::wheel::FailureKind;
@@ -62,6 +63,10 @@ pub struct Fault {
     pub kind: Option<FailureKind>,
     /// What happened and why, for people.
     pub message: String,
+    /// For an automatic detection: who detected it, the evidence and the
+    /// action taken.
+    #[serde(default)]
+    pub detection: Option<FaultDetection>,
 }
 
 /// The whole robot.

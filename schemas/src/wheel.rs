@@ -2,6 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::detect::Detection;
 use crate::geometry::Mount;
 use crate::ids::{InstanceId, RobotId, WheelId};
 
@@ -141,6 +142,10 @@ pub struct WheelInfo {
     pub state_period: f64,
     /// Revision of this info; [`WheelState::info_rev`] tells when it changed.
     pub rev: u32,
+    /// Failures the module detected in itself, oldest first (at most one
+    /// per detector; they latch until the agent restarts).
+    #[serde(default)]
+    pub detections: Vec<Detection>,
 }
 
 /// What the body tells one wheel each control tick

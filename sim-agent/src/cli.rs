@@ -12,7 +12,7 @@ use newheel_schemas::FailureKind;
 use newheel_edge::record::Recorder;
 
 use crate::run::{RunResult, run_fast, run_fast_recorded};
-use crate::scenario::{FailureEvent, Scenario, list};
+use crate::scenario::{Detectors, FailureEvent, Scenario, list};
 use crate::terrain::Preset;
 
 /// The newheel simulator: a planar physics world for robots built from
@@ -40,6 +40,11 @@ pub enum Cmd {
     /// field sequence, narrated, then the results table and an SVG plot.
     /// While it runs, `newheel status r1` works from another terminal.
     Demo(DemoArgs),
+    /// Measure the failure detectors in fast mode: each silent failure type
+    /// on each ground preset (detection time, classification, false
+    /// blame, goal reached), then long healthy runs of random driving in
+    /// which any detection is a false alarm. Exits 1 if a goal is missed.
+    Detection(crate::detection_cli::DetectionArgs),
     /// Serve the simulated world for agents started separately: robots from
     /// description files, each module's hardware interface (start one
     /// `wheel-agent --hardware sim --id W` per module and a `body-agent`),
@@ -115,6 +120,15 @@ pub struct RunArgs {
     /// Ground preset: concrete, gravel, regolith or sand.
     #[arg(long, value_parser = parse_preset)]
     pub terrain: Option<Preset>,
+    /// Which failure detectors run: all (the wheels' own and the body's),
+    /// wheel, body or none. Default: the scenario's (all unless it says).
+    #[arg(long, value_name = "WHICH", value_parser = parse_detectors)]
+    pub detectors: Option<Detectors>,
+    /// The body ejects a wheel as soon as the strategy calls it a
+    /// liability (more drag than the others can carry, or no feasible
+    /// motion with it), without waiting for an operator.
+    #[arg(long)]
+    pub auto_eject: bool,
     /// Record the run into an MCAP file: status, odometry, every wheel's
     /// setpoints and states, ground truth, mode changes, faults and a
     /// Foxglove 3D scene. Fast mode stamps messages with simulation time
@@ -124,6 +138,10 @@ pub struct RunArgs {
     /// Distributed mode: where the simulator listens.
     #[arg(long, default_value = "tcp/127.0.0.1:7447")]
     pub listen: String,
+}
+
+fn parse_detectors(s: &str) -> Result<Detectors, String> {
+    Detectors::parse(s).ok_or_else(|| format!("{s:?} is not all, wheel, body or none"))
 }
 
 fn parse_preset(s: &str) -> Result<Preset, String> {
@@ -203,6 +221,8 @@ fn table(r: &RunResult) -> String {
         wheels: r.wheels.clone(),
         energy_j: r.energy_j,
         eject_recommended: r.eject_recommended.clone(),
+        ejected: r.ejected.clone(),
+        detections: r.detections.clone(),
     };
     for p in r.phases.iter().flatten() {
         row(&mut o, &p.name, p);
@@ -231,6 +251,31 @@ fn table(r: &RunResult) -> String {
             "ejection recommended: {}",
             r.eject_recommended.join(", ")
         );
+    }
+    if !r.ejected.is_empty() {
+        let _ = writeln!(o, "ejected: {}", r.ejected.join(", "));
+    }
+    if !r.detections.is_empty() {
+        let _ = writeln!(
+            o,
+            "\n{:<8} {:<6} {:>8} {:>10} {:<5} {:<17} {:>9}  action",
+            "wheel", "kind", "t s", "after s", "by", "detector", "value"
+        );
+        for d in &r.detections {
+            let _ = writeln!(
+                o,
+                "{:<8} {:<6} {:>8.3} {:>10} {:<5} {:<17} {:>9.3}  {}",
+                d.wheel,
+                d.kind.as_str(),
+                d.t_s,
+                d.latency_s
+                    .map_or_else(|| "-".to_owned(), |l| format!("{l:.3}")),
+                d.by.as_str(),
+                d.detector.as_str(),
+                d.value,
+                d.action
+            );
+        }
     }
     o
 }
@@ -352,6 +397,10 @@ fn run(args: &RunArgs) -> Result<ExitCode> {
     if let Some(t) = args.terrain {
         s.terrain.preset = t;
     }
+    if let Some(d) = args.detectors {
+        s.detectors = d;
+    }
+    s.auto_eject |= args.auto_eject;
     if let Some(p) = s.phases.first_mut() {
         p.failures.extend(args.fail.iter().cloned());
     }
@@ -415,6 +464,7 @@ pub fn main_with(cli: Cli) -> ExitCode {
         Cmd::Run(a) => run(a),
         Cmd::Demo(a) => demo(a),
         Cmd::Serve(a) => serve(a),
+        Cmd::Detection(a) => crate::detection_cli::detection(a),
     };
     match result {
         Ok(c) => c,

@@ -25,7 +25,8 @@ use zenoh::Session;
 
 use crate::physics::{HwFault, Robot};
 use crate::run::{
-    ForceStats, PhaseResult, REACH_HEADING_RAD, REACH_POSITION_M, RunResult, SAMPLE_PERIOD,
+    DetectionResult, ForceStats, PhaseResult, REACH_HEADING_RAD, REACH_POSITION_M, RunResult,
+    SAMPLE_PERIOD,
 };
 use crate::scenario::Scenario;
 use crate::server::{self, SharedWorld, World};
@@ -116,6 +117,10 @@ pub async fn run_distributed(scenario: &Scenario, opts: &Options) -> Result<(Run
         let mut core = BodyConfig::new(robot_id.clone());
         core.body = model.body().clone();
         core.terrain = scenario.terrain.at(start.x, start.y);
+        core.auto_eject = scenario.auto_eject;
+        if !scenario.detectors.body() {
+            core.detection = None;
+        }
         let cfg = BodyAgentConfig::new(core, random_instance());
         let s = open_session(&peer_args).await?;
         agents.sessions.push(s.clone());
@@ -125,8 +130,12 @@ pub async fn run_distributed(scenario: &Scenario, opts: &Options) -> Result<(Run
         }));
     }
     for w in model.wheels() {
+        let mut core = WheelCoreConfig::new(w.id.clone(), random_instance(), w.limits);
+        if !scenario.detectors.wheel() {
+            core.detection = None;
+        }
         let cfg = WheelAgentConfig {
-            core: WheelCoreConfig::new(w.id.clone(), random_instance(), w.limits),
+            core,
             hardware: HardwareKind::Sim,
             coupling: None,
         };
@@ -226,6 +235,8 @@ pub async fn run_distributed(scenario: &Scenario, opts: &Options) -> Result<(Run
             .map(|w| w.robots[0].modules.iter().map(|m| m.energy).sum())
             .unwrap_or(0.0);
         let mut reached_at = None;
+        let mut detections: Vec<DetectionResult> = Vec::new();
+        let mut ejected: Vec<String> = Vec::new();
         // The status must first show this goal as not yet reached: the
         // previous phase may have had the same goal.
         let mut seen_unreached = false;
@@ -282,6 +293,47 @@ pub async fn run_distributed(scenario: &Scenario, opts: &Options) -> Result<(Run
                     modes.push(st.mode);
                     if opts.narrate {
                         eprintln!("  t {tp:5.1} s: mode {} ({} DOF)", st.mode.as_str(), st.dof);
+                    }
+                }
+                // Detections, timed on the phase clock: the status is as of
+                // now, so a fault `st.t - f.t` old happened that long ago.
+                for f in &st.faults {
+                    let (Some(d), Some(wheel)) = (f.detection, &f.wheel) else {
+                        continue;
+                    };
+                    let t_s = tp - (st.t - f.t);
+                    let kind = f.kind.unwrap_or(FailureKind::Both);
+                    if detections.iter().any(|x| {
+                        x.wheel == wheel.as_str()
+                            && x.detector == d.evidence.detector
+                            && x.kind == kind
+                    }) || t_s < 0.0
+                    {
+                        continue;
+                    }
+                    if opts.narrate {
+                        eprintln!("  t {t_s:5.1} s: {}", f.message);
+                    }
+                    detections.push(DetectionResult {
+                        wheel: wheel.to_string(),
+                        kind,
+                        t_s,
+                        by: d.by,
+                        detector: d.evidence.detector,
+                        value: d.evidence.value,
+                        threshold: d.evidence.threshold,
+                        action: d.action.to_string(),
+                        latency_s: phase
+                            .failures
+                            .iter()
+                            .filter(|x| x.wheel == wheel.as_str() && x.at <= t_s)
+                            .map(|x| t_s - x.at)
+                            .reduce(f64::min),
+                    });
+                }
+                for w in &st.ejected {
+                    if !ejected.contains(&w.to_string()) {
+                        ejected.push(w.to_string());
                     }
                 }
                 for w in &st.eject_recommended {
@@ -342,6 +394,8 @@ pub async fn run_distributed(scenario: &Scenario, opts: &Options) -> Result<(Run
             wheels: forces.wheels(r),
             energy_j: r.modules.iter().map(|m| m.energy).sum::<f64>() - energy0,
             eject_recommended: eject_advice,
+            ejected,
+            detections,
         });
     }
     let _ = agents.stop.send(true);

@@ -13,6 +13,7 @@ use newheel_edge::model::RobotModel;
 use newheel_edge::record::Event;
 use newheel_schemas::{Command, CommandReply, Coupling, InstanceId, Mount, Pose2, WheelId};
 use newheel_wheel_agent::core::{WheelAction, WheelCore, WheelCoreConfig, WheelEvent};
+use newheel_wheel_agent::detect::DetectorConfig;
 
 use crate::physics::{self, HwFault, Robot};
 use crate::terrain::Terrain;
@@ -47,6 +48,9 @@ pub struct FastSim {
     /// When `Some`, every setpoint and wheel state routed between the cores
     /// is also appended here (robot index, event), for a recorder to drain.
     pub taps: Option<Vec<(usize, Event)>>,
+    /// The wheels' own failure detectors for robots added from now on
+    /// (`None`: off).
+    pub wheel_detectors: Option<DetectorConfig>,
     next_control: f64,
 }
 
@@ -61,6 +65,7 @@ impl FastSim {
             robots: Vec::new(),
             noise: None,
             taps: None,
+            wheel_detectors: Some(DetectorConfig::default()),
             next_control: 0.0,
         }
     }
@@ -78,11 +83,10 @@ impl FastSim {
             .iter()
             .enumerate()
             .map(|(k, w)| {
-                WheelCore::new(WheelCoreConfig::new(
-                    w.id.clone(),
-                    InstanceId(k as u64 + 1),
-                    w.limits,
-                ))
+                let mut cfg =
+                    WheelCoreConfig::new(w.id.clone(), InstanceId(k as u64 + 1), w.limits);
+                cfg.detection = self.wheel_detectors;
+                WheelCore::new(cfg)
             })
             .collect();
         self.robots.push(SimRobot {
@@ -239,10 +243,14 @@ impl FastSim {
         }
     }
 
-    /// Repairs a module's hardware.
+    /// Repairs a module's hardware (a repaired module's agent restarts, so
+    /// its latched detections clear too).
     pub fn repair(&mut self, r: usize, wheel: &WheelId) {
         if let Some(k) = self.index(r, wheel) {
             self.robots[r].physics.modules[k].fault = HwFault::default();
+            let mut acts = Vec::new();
+            self.robots[r].wheels[k].handle(self.t, WheelEvent::ClearDetections, &mut acts);
+            self.route_wheel(r, k, acts);
         }
     }
 

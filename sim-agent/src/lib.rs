@@ -12,11 +12,16 @@
 //!   machines stepped with the physics in one process.
 //! - [`scenario`] — scenario files (`config/scenarios/*.toml`).
 //! - [`run`] — running a scenario and measuring it.
+//! - [`detection`] / [`detection_cli`] — measuring the failure detectors:
+//!   the silent-failure matrix and healthy false-alarm runs
+//!   (`sim-agent detection`).
 //! - [`trace`] / [`plot`] — what a run records, and its SVG plot
 //!   (re-exported from `newheel_edge`).
 //! - [`cli`] — the `sim-agent` command line.
 
 pub mod cli;
+pub mod detection;
+pub mod detection_cli;
 pub mod distributed;
 pub mod fast;
 pub mod physics;

@@ -157,6 +157,24 @@ impl Module {
         !self.fault.drive && !self.limits.passive
     }
 
+    /// The drive motor's current, A. A failed drive is a seized one (the
+    /// wheel locks): commanded to turn, the motor stalls and its driver
+    /// holds it at the current limit (the stall current,
+    /// `max_drive_force × radius ÷ TORQUE_CONSTANT`); with both actuators
+    /// failed the module's power stage is dead and draws nothing.
+    pub fn current(&self) -> f64 {
+        let per_newton = self.limits.radius / TORQUE_CONSTANT;
+        if self.fault.drive {
+            if self.fault.steer || self.cmd.drive_speed.abs() < 1e-3 {
+                0.0
+            } else {
+                self.limits.max_drive_force * per_newton
+            }
+        } else {
+            self.drive_force.abs() * per_newton
+        }
+    }
+
     /// What its sensors read at time `t`.
     pub fn sensors(&mut self, t: f64) -> SensorReading {
         self.seq += 1;
@@ -166,7 +184,7 @@ impl Module {
             steer_angle: self.steer,
             steer_rate: self.steer_rate,
             wheel_speed: self.rim_speed,
-            current: self.drive_force.abs() * self.limits.radius / TORQUE_CONSTANT,
+            current: self.current(),
             faults: if self.fault.silent {
                 FaultBits::default()
             } else {

@@ -8,7 +8,8 @@ use newheel_edge::geom::wrap_angle;
 use newheel_edge::model::RobotModel;
 use newheel_edge::record::{Event, RecordError, Recorder};
 use newheel_schemas::{
-    Command, CommandReply, FailureKind, GotoCommand, MotionMode, Pose2, WheelCommand, WheelId,
+    Command, CommandReply, DetectedBy, Detector, FailureKind, GotoCommand, MotionMode, Pose2,
+    WheelCommand, WheelId,
 };
 use serde::Serialize;
 use std::io::{Seek, Write};
@@ -45,6 +46,30 @@ pub struct WheelForces {
     pub mean_force_n: f64,
 }
 
+/// One automatic failure detection during a run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DetectionResult {
+    /// The wheel.
+    pub wheel: String,
+    /// What it was found to have failed.
+    pub kind: FailureKind,
+    /// When, s after its phase started.
+    pub t_s: f64,
+    /// Who found it.
+    pub by: DetectedBy,
+    /// The detector.
+    pub detector: Detector,
+    /// The signal when it fired, in the detector's unit.
+    pub value: f64,
+    /// The threshold it crossed.
+    pub threshold: f64,
+    /// What the robot did.
+    pub action: String,
+    /// Time since the wheel's hardware failed in this phase, s (`None`:
+    /// nothing was injected on it, a false alarm).
+    pub latency_s: Option<f64>,
+}
+
 /// What one phase (or a whole single-phase run) measured.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct PhaseResult {
@@ -68,6 +93,11 @@ pub struct PhaseResult {
     pub energy_j: f64,
     /// Wheels the strategy recommended ejecting during the phase.
     pub eject_recommended: Vec<String>,
+    /// Wheels ejected during the phase (by a scenario event or
+    /// `--auto-eject`).
+    pub ejected: Vec<String>,
+    /// Failures detected during the phase.
+    pub detections: Vec<DetectionResult>,
 }
 
 /// A whole run.
@@ -93,6 +123,10 @@ pub struct RunResult {
     pub energy_j: f64,
     /// Wheels the strategy recommended ejecting, over all phases.
     pub eject_recommended: Vec<String>,
+    /// Wheels ejected, over all phases.
+    pub ejected: Vec<String>,
+    /// Failures detected, over all phases (times from each phase's start).
+    pub detections: Vec<DetectionResult>,
     /// Per phase, for multi-phase scenarios.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub phases: Option<Vec<PhaseResult>>,
@@ -318,6 +352,9 @@ fn run_fast_with(
     }
     let start = scenario.start_pose();
     let mut sim = FastSim::new(scenario.terrain.clone(), 1e-3);
+    if !scenario.detectors.wheel() {
+        sim.wheel_detectors = None;
+    }
     if tap {
         sim.taps = Some(Vec::new());
     }
@@ -326,6 +363,10 @@ fn run_fast_with(
     }
     let mut body = BodyConfig::new(model.id().clone());
     body.terrain = scenario.terrain.at(start.x, start.y);
+    body.auto_eject = scenario.auto_eject;
+    if !scenario.detectors.body() {
+        body.detection = None;
+    }
     let r = sim.add_robot(&model, start, body);
     sim.run_for(0.2); // discovery settles
     let mut trace = Trace::for_model(&scenario.name, &model);
@@ -379,8 +420,19 @@ pub fn combine(
             eject.push(w.clone());
         }
     }
+    let mut ejected: Vec<String> = Vec::new();
+    for w in results.iter().flat_map(|p| p.ejected.iter()) {
+        if !ejected.contains(w) {
+            ejected.push(w.clone());
+        }
+    }
     let result = RunResult {
         eject_recommended: eject,
+        ejected,
+        detections: results
+            .iter()
+            .flat_map(|p| p.detections.iter().cloned())
+            .collect(),
         scenario: scenario.to_owned(),
         reached: results.iter().all(|p| p.reached),
         time_s: total(&|p| p.time_s),
@@ -426,6 +478,13 @@ fn run_phase(
         goal,
     });
     let mut forces = ForceStats::new(sim.robots[r].physics.modules.len());
+    let ejected_before: Vec<String> = sim.robots[r]
+        .physics
+        .modules
+        .iter()
+        .filter(|m| !m.attached)
+        .map(|m| m.id.to_string())
+        .collect();
     let energy0: f64 = sim.robots[r].physics.modules.iter().map(|m| m.energy).sum();
     let t0 = sim.t;
     let mut failures: Vec<_> = phase.failures.iter().collect();
@@ -532,6 +591,38 @@ fn run_phase(
     let sr = &sim.robots[r];
     let final_pose = sr.physics.pose;
     let err = pose_error(final_pose, goal);
+    let detections = sr
+        .body
+        .detections()
+        .filter(|d| d.t >= t0)
+        .map(|d| {
+            let t_s = d.t - t0;
+            let latency_s = phase
+                .failures
+                .iter()
+                .filter(|f| f.wheel == d.wheel.as_str() && f.at <= t_s + 1e-9)
+                .map(|f| t_s - f.at)
+                .reduce(f64::min);
+            DetectionResult {
+                wheel: d.wheel.to_string(),
+                kind: d.kind,
+                t_s,
+                by: d.by,
+                detector: d.evidence.detector,
+                value: d.evidence.value,
+                threshold: d.evidence.threshold,
+                action: d.action.to_string(),
+                latency_s,
+            }
+        })
+        .collect();
+    let ejected = sr
+        .physics
+        .modules
+        .iter()
+        .filter(|m| !m.attached && !ejected_before.contains(&m.id.to_string()))
+        .map(|m| m.id.to_string())
+        .collect();
     let energy1: f64 = sr.physics.modules.iter().map(|m| m.energy).sum();
     let wheels = forces.wheels(&sr.physics);
     Ok(PhaseResult {
@@ -547,5 +638,7 @@ fn run_phase(
         wheels,
         energy_j: energy1 - energy0,
         eject_recommended: eject,
+        ejected,
+        detections,
     })
 }

@@ -49,6 +49,54 @@ pub struct EjectEvent {
     pub at: f64,
 }
 
+/// A detection a phase must make.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExpectDetection {
+    /// The wheel.
+    pub wheel: String,
+    /// The failure its detections must add up to.
+    pub kind: FailureKind,
+}
+
+/// Which failure detectors run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Detectors {
+    /// The wheels' and the body's.
+    #[default]
+    All,
+    /// The wheels' own only.
+    Wheel,
+    /// The body's only (wheels that cannot judge themselves).
+    Body,
+    /// None: only announced and declared failures are acted on.
+    None,
+}
+
+impl Detectors {
+    /// Parses `all`, `wheel`, `body` or `none`.
+    pub fn parse(s: &str) -> Option<Detectors> {
+        match s {
+            "all" => Some(Detectors::All),
+            "wheel" => Some(Detectors::Wheel),
+            "body" => Some(Detectors::Body),
+            "none" => Some(Detectors::None),
+            _ => None,
+        }
+    }
+
+    /// The wheels' detectors run.
+    pub fn wheel(self) -> bool {
+        matches!(self, Detectors::All | Detectors::Wheel)
+    }
+
+    /// The body's detectors run.
+    pub fn body(self) -> bool {
+        matches!(self, Detectors::All | Detectors::Body)
+    }
+}
+
 /// What a phase must achieve (checked by the tests).
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -67,6 +115,9 @@ pub struct Expect {
     /// by more than the 0.1 m of `reached`.
     #[serde(default)]
     pub within_m: Option<f64>,
+    /// Failures the detectors must find (and classify) in the phase.
+    #[serde(default)]
+    pub detected: Vec<ExpectDetection>,
 }
 
 /// One phase.
@@ -124,6 +175,12 @@ pub struct Scenario {
     /// Sensor noise (none by default), drawn from `seed`.
     #[serde(default)]
     pub noise: Option<crate::physics::SensorNoise>,
+    /// Which failure detectors run (all by default).
+    #[serde(default)]
+    pub detectors: Detectors,
+    /// The body ejects a wheel as soon as the strategy recommends it.
+    #[serde(default)]
+    pub auto_eject: bool,
     /// Phases, run in order.
     pub phases: Vec<Phase>,
     /// Where it was read from (not in the file).

@@ -4,7 +4,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use newheel_sim_agent::run::{REACH_HEADING_RAD, REACH_POSITION_M, run_fast};
-use newheel_sim_agent::scenario::{Scenario, list};
+use newheel_sim_agent::scenario::{Detectors, Scenario, list};
 
 fn check(name: &str) {
     let s = Scenario::load(name).unwrap();
@@ -21,6 +21,8 @@ fn check(name: &str) {
             wheels: res.wheels.clone(),
             energy_j: res.energy_j,
             eject_recommended: res.eject_recommended.clone(),
+            ejected: res.ejected.clone(),
+            detections: res.detections.clone(),
         }]
     });
     assert_eq!(phases.len(), s.phases.len());
@@ -59,6 +61,27 @@ fn check(name: &str) {
                 "{name}/{}: ejection advice {:?}",
                 p.name,
                 p.eject_recommended
+            );
+        }
+        for want in &spec.expect.detected {
+            let found: Vec<_> = p
+                .detections
+                .iter()
+                .filter(|d| d.wheel == want.wheel)
+                .collect();
+            let mut flags = newheel_schemas::FailureFlags::HEALTHY;
+            for d in &found {
+                d.kind.apply(&mut flags, 0.0);
+            }
+            let mut expected = newheel_schemas::FailureFlags::HEALTHY;
+            want.kind.apply(&mut expected, 0.0);
+            assert_eq!(
+                (flags.steer_failed, flags.drive_failed),
+                (expected.steer_failed, expected.drive_failed),
+                "{name}/{}: {} detected as {found:?}, want {:?}",
+                p.name,
+                want.wheel,
+                want.kind
             );
         }
         if let Some(mode) = spec.expect.mode {
@@ -102,6 +125,9 @@ scenario_tests! {
     terrain_sand => "terrain-sand",
     slope => "slope",
     lose_wheel => "lose-wheel",
+    silent_steer_4 => "silent-steer-4",
+    silent_drive_4 => "silent-drive-4",
+    silent_dead_3 => "silent-dead-3",
 }
 
 fn peak(res: &newheel_sim_agent::run::RunResult) -> f64 {
@@ -117,15 +143,16 @@ fn mean(res: &newheel_sim_agent::run::RunResult) -> f64 {
 
 /// Under the same failed drive, the drag-aware strategy (the failure is
 /// announced, the body plans around it) needs less functional-wheel force
-/// than the naive one (the same failure, silent: the body drives on as if
-/// the wheel were healthy): a peak and a mean (while moving) both at least
-/// 20 % lower.
+/// than the naive one (the same failure, silent, with the detectors off:
+/// the body drives on as if the wheel were healthy): a peak and a mean
+/// (while moving) both at least 20 % lower.
 #[test]
 fn drag_aware_strategy_lowers_functional_wheel_force() {
     for name in ["steered-drag-4", "steered-drag-3"] {
         let aware = Scenario::load(name).unwrap();
         let mut naive = aware.clone();
         naive.phases[0].failures[0].silent = true;
+        naive.detectors = Detectors::None;
         let (a, _) = run_fast(&aware, &mut |_, _| {}).unwrap();
         let (n, _) = run_fast(&naive, &mut |_, _| {}).unwrap();
         eprintln!(

@@ -69,6 +69,12 @@ pub struct Args {
     /// State publication rate, Hz (the body's watchdog counts in periods).
     #[arg(long, default_value_t = 50.0)]
     pub state_rate: f64,
+    /// Turn off the module's own failure detectors (steering tracking,
+    /// drive stall, drive runaway, sensor dropout). With them on, a
+    /// detected failure raises the module's failure flags and latches
+    /// until the agent restarts.
+    #[arg(long)]
+    pub no_detect: bool,
     /// Zenoh connection.
     #[command(flatten)]
     pub zenoh: ZenohArgs,
@@ -123,6 +129,9 @@ impl Args {
             limits,
         );
         core.state_period = 1.0 / self.state_rate;
+        if self.no_detect {
+            core.detection = None;
+        }
         Ok(WheelAgentConfig {
             core,
             hardware: match self.hardware {

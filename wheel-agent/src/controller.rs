@@ -246,10 +246,13 @@ impl LocalController {
         }
         let unclipped = drive;
         drive = drive.clamp(-lim.max_speed, lim.max_speed);
-        if dt > 0.0 {
-            let step = lim.max_accel * dt;
-            drive = drive.clamp(self.last_drive - step, self.last_drive + step);
-        }
+        // Fix (acceleration limit bypassed at dt = 0): a setpoint applied
+        // at the instant of the last step (dt = 0) used to skip this clamp,
+        // so a stop or a reversal jumped the drive command to its new value
+        // at once. The limit holds over the whole timeline: no time, no
+        // change.
+        let step = lim.max_accel * dt;
+        drive = drive.clamp(self.last_drive - step, self.last_drive + step);
         // Conditional integration: not while the speed or acceleration
         // limit clips the output (the error is then the limiter's doing).
         if !holding && (drive - unclipped).abs() < 1e-12 && speed_err.abs() < INTEGRAL_BAND_MPS {
@@ -336,6 +339,35 @@ mod tests {
             t += dt;
         }
         (hw, log)
+    }
+
+    /// Regression (acceleration limit bypassed at dt = 0): a stop applied
+    /// at the same instant as the last step cut the drive command from
+    /// 0.6 m/s to 0 at once.
+    #[test]
+    fn a_stop_at_the_instant_of_the_last_step_keeps_the_acceleration_limit() {
+        let limits = WheelLimits::default();
+        let mut c = LocalController::new(ControllerConfig::default(), limits, 0.0);
+        let mut hw = IdealHardware::new(limits);
+        let mut t = 0.0;
+        for k in 1..=50 {
+            t = k as f64 * 0.02;
+            c.set_setpoint(sp(k, 0.0, 0.6), t);
+            let out = c.step(t, &hw.read(t), &FailureFlags::HEALTHY);
+            hw.write(&LocalController::command(&out, k, t), t);
+        }
+        let before = c.last_drive;
+        assert!(before > 0.55, "{before}");
+        // The stop arrives at the instant of the last step (dt = 0).
+        c.set_setpoint(sp(51, 0.0, 0.0), t);
+        let out = c.step(t, &hw.read(t), &FailureFlags::HEALTHY);
+        assert_abs_diff_eq!(out.drive_speed, before, epsilon = 1e-12);
+        let out = c.step(t + 0.02, &hw.read(t + 0.02), &FailureFlags::HEALTHY);
+        assert_abs_diff_eq!(
+            out.drive_speed,
+            before - limits.max_accel * 0.02,
+            epsilon = 1e-9
+        );
     }
 
     #[test]

@@ -3,11 +3,12 @@
 //! simulator's fast mode both drive it.
 
 use newheel_schemas::{
-    ActuatorCommand, Coupling, FailureFlags, InstanceId, PROTOCOL_VERSION, RobotId, SensorReading,
-    WheelId, WheelInfo, WheelLimits, WheelSetpoint, WheelState,
+    ActuatorCommand, Coupling, Detection, FailureFlags, InstanceId, PROTOCOL_VERSION, RobotId,
+    SensorReading, WheelId, WheelInfo, WheelLimits, WheelSetpoint, WheelState,
 };
 
 use crate::controller::{ControlOutput, ControllerConfig, LocalController};
+use crate::detect::{DetectorConfig, Detectors, Inputs};
 
 /// Default state period: 50 Hz.
 pub const DEFAULT_STATE_PERIOD: f64 = 0.02;
@@ -25,6 +26,9 @@ pub struct WheelCoreConfig {
     pub state_period: f64,
     /// Controller gains.
     pub controller: ControllerConfig,
+    /// The module's own failure detectors; `None` turns them off (the
+    /// body's detectors still watch it).
+    pub detection: Option<DetectorConfig>,
 }
 
 impl WheelCoreConfig {
@@ -36,6 +40,7 @@ impl WheelCoreConfig {
             limits,
             state_period: DEFAULT_STATE_PERIOD,
             controller: ControllerConfig::default(),
+            detection: Some(DetectorConfig::default()),
         }
     }
 }
@@ -49,6 +54,8 @@ pub enum WheelEvent {
     Coupling(Coupling),
     /// A sensor reading: run a control step. Also the periodic tick.
     Sensors(SensorReading),
+    /// The module was repaired: forget the latched detections.
+    ClearDetections,
 }
 
 /// What the shell must do.
@@ -87,6 +94,13 @@ pub struct WheelCore {
     controller: LocalController,
     coupling: Option<Coupling>,
     failures: FailureFlags,
+    /// Hardware fault bits as last read (they follow the hardware).
+    reported: FailureFlags,
+    /// What the detectors raised (latched).
+    detected: FailureFlags,
+    detectors: Option<Detectors>,
+    detections: Vec<Detection>,
+    fired: Vec<Detection>,
     info_rev: u32,
     cmd_seq: u64,
     state_seq: u64,
@@ -98,11 +112,17 @@ impl WheelCore {
     /// A core not yet coupled to any robot.
     pub fn new(cfg: WheelCoreConfig) -> Self {
         let controller = LocalController::new(cfg.controller, cfg.limits, 0.0);
+        let detectors = cfg.detection.map(|d| Detectors::new(d, cfg.limits));
         WheelCore {
             cfg,
             controller,
             coupling: None,
             failures: FailureFlags::HEALTHY,
+            reported: FailureFlags::HEALTHY,
+            detected: FailureFlags::HEALTHY,
+            detectors,
+            detections: Vec::new(),
+            fired: Vec::new(),
             info_rev: 1,
             cmd_seq: 0,
             state_seq: 0,
@@ -144,7 +164,13 @@ impl WheelCore {
             failures: self.failures,
             state_period: self.cfg.state_period,
             rev: self.info_rev,
+            detections: self.detections.clone(),
         })
+    }
+
+    /// What the detectors found, oldest first.
+    pub fn detections(&self) -> &[Detection] {
+        &self.detections
     }
 
     /// Handles one event at time `now` s, appending actions to `out`.
@@ -163,9 +189,64 @@ impl WheelCore {
             }
             WheelEvent::Coupling(c) => self.couple(c, out),
             WheelEvent::Sensors(s) => {
+                self.detect(now, &s);
                 self.update_failures(&s, out);
                 self.last_sensors = Some(s);
                 self.control(now, &s, out);
+            }
+            WheelEvent::ClearDetections => {
+                self.detected = FailureFlags::HEALTHY;
+                self.detections.clear();
+                if let Some(d) = &mut self.detectors {
+                    d.reset();
+                }
+                self.set_failures(self.reported, out);
+            }
+        }
+    }
+
+    /// Runs the detectors on a reading, latching what fires.
+    fn detect(&mut self, now: f64, s: &SensorReading) {
+        let Some(d) = &mut self.detectors else {
+            return;
+        };
+        if self
+            .coupling
+            .as_ref()
+            .and_then(|c| c.robot.as_ref())
+            .is_none()
+        {
+            return;
+        }
+        self.fired.clear();
+        d.step(
+            Inputs {
+                now,
+                sensors: s,
+                applied: &self.last_output,
+                failures: self.failures,
+            },
+            &mut self.fired,
+        );
+        for f in &self.fired {
+            // A stuck steering motor is stuck where it reads now (an
+            // earlier detection keeps its angle).
+            let angle = if self.detected.steer_failed {
+                self.detected.steer_angle
+            } else if s.steer_angle.is_finite() {
+                s.steer_angle
+            } else {
+                0.0
+            };
+            let before = self.detected;
+            f.kind.apply(&mut self.detected, angle);
+            if self.detected != before
+                && !self
+                    .detections
+                    .iter()
+                    .any(|d| d.evidence.detector == f.evidence.detector && d.kind == f.kind)
+            {
+                self.detections.push(*f);
             }
         }
     }
@@ -195,16 +276,32 @@ impl WheelCore {
     }
 
     fn update_failures(&mut self, s: &SensorReading, out: &mut Vec<WheelAction>) {
-        let mut f = self.failures;
-        if s.faults.steer && !f.steer_failed {
-            f.steer_failed = true;
-            f.steer_angle = s.steer_angle;
+        let mut r = self.reported;
+        if s.faults.steer && !r.steer_failed {
+            r.steer_failed = true;
+            r.steer_angle = s.steer_angle;
         }
         if !s.faults.steer {
-            f.steer_failed = false;
-            f.steer_angle = 0.0;
+            r.steer_failed = false;
+            r.steer_angle = 0.0;
         }
-        f.drive_failed = s.faults.drive;
+        r.drive_failed = s.faults.drive;
+        self.reported = r;
+        self.set_failures(r, out);
+    }
+
+    /// The flags are what the hardware reports or the detectors latched.
+    fn set_failures(&mut self, reported: FailureFlags, out: &mut Vec<WheelAction>) {
+        let d = self.detected;
+        let f = FailureFlags {
+            steer_failed: reported.steer_failed || d.steer_failed,
+            steer_angle: if reported.steer_failed {
+                reported.steer_angle
+            } else {
+                d.steer_angle
+            },
+            drive_failed: reported.drive_failed || d.drive_failed,
+        };
         if f != self.failures {
             self.failures = f;
             self.info_rev = self.info_rev.wrapping_add(1);
@@ -215,7 +312,16 @@ impl WheelCore {
     }
 
     fn control(&mut self, now: f64, s: &SensorReading, out: &mut Vec<WheelAction>) {
-        let o = self.controller.step(now, s, &self.failures);
+        let o = if s.steer_angle.is_finite() && s.wheel_speed.is_finite() {
+            self.controller.step(now, s, &self.failures)
+        } else {
+            // A reading the loops cannot use: stop both motors rather than
+            // command NaN (the dropout detector flags it if it persists).
+            ControlOutput {
+                holding: true,
+                ..ControlOutput::default()
+            }
+        };
         self.cmd_seq += 1;
         self.last_output = o;
         out.push(WheelAction::Actuate(LocalController::command(

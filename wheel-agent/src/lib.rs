@@ -10,7 +10,11 @@
 //!   speed loops (feed-forward + PI), rate and acceleration limits, cosine
 //!   scaling, setpoint lifetime. Pure, time passed in.
 //! - [`core`] — the agent's state machine (events in, actions out): coupling
-//!   changes (join, leave, move), failure flags from the hardware, state.
+//!   changes (join, leave, move), failure flags from the hardware and from
+//!   the detectors, state.
+//! - [`detect`] — the module's own failure detectors (steering tracking,
+//!   drive stall, drive runaway, sensor dropout): threshold + persistence,
+//!   pure, time passed in.
 //! - [`hardware`] — the `Hardware` trait, the ideal actuator model and the
 //!   simulator's interface over Zenoh.
 //! - [`agent`] — the Zenoh shell: `run(config, session, shutdown)`.
@@ -20,6 +24,7 @@ pub mod agent;
 pub mod args;
 pub mod controller;
 pub mod core;
+pub mod detect;
 pub mod hardware;
 
 pub use agent::{HardwareKind, WheelAgentConfig, run};

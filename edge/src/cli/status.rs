@@ -511,6 +511,7 @@ mod tests {
             wheel: None,
             kind: None,
             message: "odometry residual high".into(),
+            detection: None,
         };
         s.faults.push(f2.clone());
         assert_eq!(tracker.update(&s), vec![f2.clone()]);
@@ -594,6 +595,7 @@ mod tests {
                         t: s.t,
                         wheel: None,
                         kind: None,
+                        detection: None,
                         message: "odometry residual high".into(),
                     });
                 }

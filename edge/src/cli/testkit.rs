@@ -111,6 +111,7 @@ pub fn sample_status(id: &str) -> RobotStatus {
             wheel: Some(WheelId::new("w3").unwrap()),
             kind: Some(newheel_schemas::FailureKind::Steer),
             message: "steering motor stalled; switching to ackermann".into(),
+            detection: None,
         }],
     }
 }

@@ -403,6 +403,7 @@ mod tests {
                             wheel: None,
                             kind: None,
                             message: "goal (5.00, 5.00, 3.14) reached".into(),
+                            detection: None,
                         });
                     }
                     *published.lock().unwrap() = s.clone();

@@ -35,6 +35,22 @@ pub enum EjectReason {
     },
 }
 
+impl std::fmt::Display for EjectReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            EjectReason::Immobilises { dof, dof_without } => write!(
+                f,
+                "with it the robot has {dof} DOF, without it {dof_without}"
+            ),
+            EjectReason::TooMuchDrag { needed, capacity } => write!(
+                f,
+                "dragging it needs {needed:.1} N per wheel, more than {:.0} % of the {capacity:.1} N a functional wheel gives",
+                EJECT_MARGIN * 100.0
+            ),
+        }
+    }
+}
+
 /// How a configuration drags its failed wheels.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DragPlan {

@@ -5,11 +5,11 @@
 #![allow(dead_code)]
 
 use newheel_schemas::{
-    ActuatorCommand, Command, CommandReply, Coupling, DriveCommand, ErrorCode, FailCommand,
-    FailureFlags, FailureKind, Fault, FaultBits, GotoCommand, InstanceId, ModeCommand, ModeRequest,
-    MotionMode, Mount, PROTOCOL_VERSION, Pose2, RobotId, RobotStatus, SensorReading, SimReply,
-    SimRequest, Twist2, Vec2, WheelCommand, WheelId, WheelInfo, WheelLimits, WheelSetpoint,
-    WheelState, WheelStatus,
+    ActuatorCommand, Adaptation, Command, CommandReply, Coupling, DetectedBy, Detection, Detector,
+    DriveCommand, ErrorCode, Evidence, FailCommand, FailureFlags, FailureKind, Fault, FaultBits,
+    FaultDetection, GotoCommand, InstanceId, ModeCommand, ModeRequest, MotionMode, Mount,
+    PROTOCOL_VERSION, Pose2, RobotId, RobotStatus, SensorReading, SimReply, SimRequest, Twist2,
+    Vec2, WheelCommand, WheelId, WheelInfo, WheelLimits, WheelSetpoint, WheelState, WheelStatus,
 };
 
 pub fn robot() -> RobotId {
@@ -107,8 +107,26 @@ pub fn infos() -> Vec<WheelInfo> {
             },
             state_period: 0.01,
             rev: 7,
+            detections: if i == 1 {
+                vec![Detection {
+                    kind: FailureKind::Steer,
+                    t_s: 4.25,
+                    evidence: evidence(Detector::SteerTracking),
+                }]
+            } else {
+                vec![]
+            },
         })
         .collect()
+}
+
+pub fn evidence(detector: Detector) -> Evidence {
+    Evidence {
+        detector,
+        value: 0.05,
+        threshold: 0.3,
+        persisted_s: 0.12,
+    }
 }
 
 pub fn setpoints() -> Vec<WheelSetpoint> {
@@ -205,12 +223,24 @@ pub fn statuses() -> Vec<RobotStatus> {
                 wheel: Some(wheel(1)),
                 kind: Some(FailureKind::Drive),
                 message: "drive stalled".into(),
+                detection: Some(FaultDetection {
+                    by: DetectedBy::Body,
+                    evidence: evidence(Detector::FkResidual),
+                    action: Adaptation {
+                        mode_before: MotionMode::Omni,
+                        mode_after: MotionMode::SteeredDrag,
+                        drag_strategy: true,
+                        eject_recommended: false,
+                        ejected: false,
+                    },
+                }),
             },
             Fault {
                 t: 2.0,
                 wheel: None,
                 kind: None,
                 message: String::new(),
+                detection: None,
             },
         ],
         ..empty.clone()

@@ -1,0 +1,599 @@
+//! The module's own failure detectors: pure, synchronous, time passed in.
+//!
+//! Each compares a signal with a threshold and fires only once the signal
+//! has stayed past it for a persistence time, so a transient (a step in the
+//! command, one noisy reading) never raises a flag:
+//!
+//! | detector | signal | fires when (defaults) | classified |
+//! |---|---|---|---|
+//! | steer tracking | measured ÷ expected steering travel while a rate ≥ 0.05 rad/s is commanded (expected: the command through the motor's first-order response, 30 ms) | ratio < 0.3 in two windows in a row, each ≥ 0.1 s and ≥ 0.02 rad expected | steer |
+//! | drive stall | current while the drive is commanded ≥ 0.1 m/s and the rim turns at < 30 % of it | ≥ 60 % of stall current for 0.1 s | drive |
+//! | drive runaway | rim speed minus the speed a healthy drive would have (the command through its first-order response, 50 ms, within its acceleration limit) | beyond max(0.25 m/s, 50 %) faster or the wrong way, for 0.1 s | drive |
+//! | sensor dropout | age of the newest changed reading; non-finite values | no fresh reading for 0.1 s (5 periods): both; a non-finite angle or speed for 0.04 s: steer or drive | both / steer / drive |
+//!
+//! The command side of each comparison is the command sent at the
+//! previous step, the one the motors have been following since. Steering
+//! and drive detectors run only while a setpoint is live (a holding wheel
+//! is told to stand still, which a stuck actuator also does).
+
+use newheel_edge::geom::wrap_angle;
+use newheel_schemas::{
+    Detection, Detector, Evidence, FailureFlags, FailureKind, SensorReading, WheelLimits,
+};
+
+use crate::controller::ControlOutput;
+
+/// Thresholds and persistence times. SI units.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DetectorConfig {
+    /// Steering: judged only while the commanded rate is at least this,
+    /// rad/s.
+    pub steer_min_rate: f64,
+    /// Steering: judged only while the tracking error is at least this,
+    /// rad (0: whenever a rate is commanded, feed-forward included, so a
+    /// stuck motor shows as soon as the heading is asked to move).
+    pub steer_min_error: f64,
+    /// Steering: fires when measured travel is below this fraction of the
+    /// commanded travel.
+    pub steer_ratio: f64,
+    /// Steering: shortest window, s.
+    pub steer_persist_s: f64,
+    /// Steering: consecutive windows that must fail.
+    pub steer_windows: u32,
+    /// Steering: least expected travel in the window, rad.
+    pub steer_min_travel: f64,
+    /// Time constant of the steering motor's rate response, s: the
+    /// expected travel follows the command through it (the simulator's
+    /// modules: 0.03 s).
+    pub steer_tau_s: f64,
+    /// Drive: judged only while the commanded speed is at least this, m/s.
+    pub drive_min_speed: f64,
+    /// Stall: the rim turns at less than this fraction of the command.
+    pub stall_speed_ratio: f64,
+    /// Stall: the current is at least this fraction of the stall current.
+    pub stall_current_ratio: f64,
+    /// Motor torque constant, N·m/A: the stall current is
+    /// `max_drive_force × radius ÷ torque_constant`. 0.1 matches the
+    /// simulator's modules.
+    pub torque_constant: f64,
+    /// Runaway: the least speed excess, m/s.
+    pub runaway_min_mps: f64,
+    /// Runaway: the least speed excess as a fraction of the command.
+    pub runaway_ratio: f64,
+    /// Stall and runaway persistence, s.
+    pub drive_persist_s: f64,
+    /// Time constant of the drive's speed response, s (the simulator's
+    /// modules: 0.05 s); it follows within the module's acceleration limit.
+    pub drive_tau_s: f64,
+    /// Dropout: no fresh reading for this long, s.
+    pub dropout_s: f64,
+    /// Non-finite readings for this long, s.
+    pub nonfinite_s: f64,
+}
+
+impl Default for DetectorConfig {
+    fn default() -> Self {
+        DetectorConfig {
+            steer_min_rate: 0.05,
+            steer_min_error: 0.0,
+            steer_ratio: 0.3,
+            steer_persist_s: 0.1,
+            steer_windows: 2,
+            steer_min_travel: 0.02,
+            steer_tau_s: 0.03,
+            drive_min_speed: 0.1,
+            stall_speed_ratio: 0.3,
+            stall_current_ratio: 0.6,
+            torque_constant: 0.1,
+            runaway_min_mps: 0.25,
+            runaway_ratio: 0.5,
+            drive_persist_s: 0.1,
+            drive_tau_s: 0.05,
+            dropout_s: 0.1,
+            nonfinite_s: 0.04,
+        }
+    }
+}
+
+/// A condition's onset time while it holds.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct Persist {
+    since: Option<f64>,
+}
+
+impl Persist {
+    /// Updates with the condition at `now`; returns how long it has held.
+    fn update(&mut self, now: f64, holds: bool) -> Option<f64> {
+        if !holds {
+            self.since = None;
+            return None;
+        }
+        let since = *self.since.get_or_insert(now);
+        Some(now - since)
+    }
+}
+
+/// The steering window: commanded and measured travel since it opened.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct SteerWindow {
+    start: f64,
+    sign: f64,
+    commanded: f64,
+    measured: f64,
+}
+
+/// What the detectors look at in one step.
+#[derive(Debug, Clone, Copy)]
+pub struct Inputs<'a> {
+    /// Wheel time, s.
+    pub now: f64,
+    /// The newest reading.
+    pub sensors: &'a SensorReading,
+    /// The output of the previous control step (what the motors follow).
+    pub applied: &'a ControlOutput,
+    /// The flags already raised (a detector for a failed actuator rests).
+    pub failures: FailureFlags,
+}
+
+/// The detectors of one module.
+#[derive(Debug, Clone)]
+pub struct Detectors {
+    cfg: DetectorConfig,
+    limits: WheelLimits,
+    steer: Option<SteerWindow>,
+    /// Consecutive failed steering windows, and when the first opened.
+    steer_failed_windows: (u32, f64),
+    stall: Persist,
+    runaway: Persist,
+    bad_angle: Persist,
+    bad_speed: Persist,
+    /// The steering rate a healthy motor would have now, rad/s.
+    model_rate: f64,
+    /// The rim speed a healthy drive would have now, m/s (`None` until
+    /// first seen).
+    model_speed: Option<f64>,
+    /// (seq, stamp, wheel time) of the newest reading that changed.
+    fresh: Option<(u64, f64, f64)>,
+    last: Option<(f64, f64)>,
+}
+
+impl Detectors {
+    /// Detectors for a module with `limits`.
+    pub fn new(cfg: DetectorConfig, limits: WheelLimits) -> Self {
+        Detectors {
+            cfg,
+            limits,
+            steer: None,
+            steer_failed_windows: (0, 0.0),
+            stall: Persist::default(),
+            runaway: Persist::default(),
+            bad_angle: Persist::default(),
+            bad_speed: Persist::default(),
+            model_rate: 0.0,
+            model_speed: None,
+            fresh: None,
+            last: None,
+        }
+    }
+
+    /// Forgets all history (after a repair or a new coupling).
+    pub fn reset(&mut self) {
+        *self = Detectors::new(self.cfg, self.limits);
+    }
+
+    /// The stall current, A.
+    pub fn stall_current(&self) -> f64 {
+        self.limits.max_drive_force * self.limits.radius / self.cfg.torque_constant
+    }
+
+    /// One step; appends what fired to `out`.
+    pub fn step(&mut self, i: Inputs<'_>, out: &mut Vec<Detection>) {
+        let s = i.sensors;
+        let now = i.now;
+        let fire = |kind, detector, value, threshold, persisted_s| Detection {
+            kind,
+            t_s: now,
+            evidence: Evidence {
+                detector,
+                value,
+                threshold,
+                persisted_s,
+            },
+        };
+        let (steer_ok, drive_ok) = (
+            !i.failures.steer_failed && !self.limits.passive,
+            !i.failures.drive_failed && !self.limits.passive,
+        );
+        // Dropout: the reading stopped changing.
+        let fresh = match self.fresh {
+            Some((seq, stamp, _)) => s.seq != seq || s.stamp != stamp,
+            None => true,
+        };
+        if fresh {
+            self.fresh = Some((s.seq, s.stamp, now));
+        }
+        let age = self.fresh.map_or(0.0, |(_, _, at)| now - at);
+        if age > self.cfg.dropout_s && (steer_ok || drive_ok) {
+            out.push(fire(
+                FailureKind::Both,
+                Detector::SensorDropout,
+                age,
+                self.cfg.dropout_s,
+                age,
+            ));
+            return;
+        }
+        // Non-finite values.
+        let nonfinite = self.cfg.nonfinite_s;
+        if let Some(p) = self.bad_angle.update(now, !s.steer_angle.is_finite())
+            && p >= nonfinite
+            && steer_ok
+        {
+            out.push(fire(
+                FailureKind::Steer,
+                Detector::SensorDropout,
+                p,
+                nonfinite,
+                p,
+            ));
+        }
+        if let Some(p) = self.bad_speed.update(now, !s.wheel_speed.is_finite())
+            && p >= nonfinite
+            && drive_ok
+        {
+            out.push(fire(
+                FailureKind::Drive,
+                Detector::SensorDropout,
+                p,
+                nonfinite,
+                p,
+            ));
+        }
+        let live = !i.applied.holding;
+        let last = self.last.replace((now, s.steer_angle));
+        if !(s.steer_angle.is_finite() && s.wheel_speed.is_finite()) {
+            self.steer = None;
+            return;
+        }
+        if steer_ok && live {
+            self.steer_step(&i, last, out);
+        } else {
+            self.steer = None;
+            self.model_rate = 0.0;
+        }
+        // The healthy drive's speed follows every command, live or not.
+        let dt = last.map_or(0.0, |(t0, _)| (i.now - t0).max(0.0));
+        let model = match self.model_speed {
+            Some(m) => {
+                let u = i.applied.drive_speed;
+                let decay = (-dt / self.cfg.drive_tau_s.max(1e-6)).exp();
+                let step = self.limits.max_accel * dt;
+                m + ((u - m) * (1.0 - decay)).clamp(-step, step)
+            }
+            None => s.wheel_speed,
+        };
+        self.model_speed = Some(model);
+        if drive_ok && live {
+            self.drive_step(&i, model, out);
+        } else {
+            self.stall.since = None;
+            self.runaway.since = None;
+        }
+    }
+
+    fn steer_step(&mut self, i: &Inputs<'_>, last: Option<(f64, f64)>, out: &mut Vec<Detection>) {
+        let cfg = self.cfg;
+        let u = i.applied.steer_rate;
+        let Some((t0, a0)) = last.filter(|(t0, a0)| i.now > *t0 && a0.is_finite()) else {
+            self.steer = None;
+            self.model_rate = 0.0;
+            return;
+        };
+        // The travel a healthy motor makes in this interval: its rate
+        // follows the command first-order (exact discretisation), so a
+        // reversal or a step is expected to lag, not blamed for it.
+        let dt = i.now - t0;
+        let decay = (-dt / cfg.steer_tau_s.max(1e-6)).exp();
+        let expected = u * dt + (self.model_rate - u) * cfg.steer_tau_s * (1.0 - decay);
+        self.model_rate = u + (self.model_rate - u) * decay;
+        let judged =
+            u.abs() >= cfg.steer_min_rate && i.applied.steer_error.abs() >= cfg.steer_min_error;
+        let sign = expected.signum();
+        if !judged || expected == 0.0 {
+            self.steer = None;
+            return;
+        }
+        let w = match self.steer {
+            Some(w) if w.sign == sign => self.steer.insert(w),
+            _ => self.steer.insert(SteerWindow {
+                start: t0,
+                sign,
+                commanded: 0.0,
+                measured: 0.0,
+            }),
+        };
+        w.commanded += expected.abs();
+        w.measured += wrap_angle(i.sensors.steer_angle - a0) * sign;
+        let elapsed = i.now - w.start;
+        if elapsed >= cfg.steer_persist_s && w.commanded >= cfg.steer_min_travel {
+            let ratio = w.measured / w.commanded;
+            if ratio < cfg.steer_ratio {
+                let (n, since) = self.steer_failed_windows;
+                let since = if n == 0 { w.start } else { since };
+                self.steer_failed_windows = (n + 1, since);
+                if n + 1 >= cfg.steer_windows {
+                    out.push(Detection {
+                        kind: FailureKind::Steer,
+                        t_s: i.now,
+                        evidence: Evidence {
+                            detector: Detector::SteerTracking,
+                            value: ratio,
+                            threshold: cfg.steer_ratio,
+                            persisted_s: i.now - since,
+                        },
+                    });
+                    self.steer_failed_windows = (0, 0.0);
+                }
+            } else {
+                self.steer_failed_windows = (0, 0.0);
+            }
+            // Judged: the next stretch is judged afresh.
+            self.steer = None;
+        }
+    }
+
+    fn drive_step(&mut self, i: &Inputs<'_>, model: f64, out: &mut Vec<Detection>) {
+        let cfg = self.cfg;
+        let u = i.applied.drive_speed;
+        let v = i.sensors.wheel_speed;
+        let commanded = u.abs() >= cfg.drive_min_speed;
+        let stall_current = self.stall_current();
+        let stalled = commanded
+            && v * u.signum() < cfg.stall_speed_ratio * u.abs()
+            && i.sensors.current.abs() >= cfg.stall_current_ratio * stall_current;
+        if let Some(p) = self.stall.update(i.now, stalled)
+            && p >= cfg.drive_persist_s
+        {
+            out.push(Detection {
+                kind: FailureKind::Drive,
+                t_s: i.now,
+                evidence: Evidence {
+                    detector: Detector::DriveStall,
+                    value: i.sensors.current.abs(),
+                    threshold: cfg.stall_current_ratio * stall_current,
+                    persisted_s: p,
+                },
+            });
+            self.stall.since = None;
+        }
+        // Against what a healthy drive would do now, not the bare command:
+        // a stop takes the rim speed over accel·time to reach.
+        let excess_limit = cfg.runaway_min_mps.max(cfg.runaway_ratio * model.abs());
+        let error = v - model;
+        let wrong_way =
+            model.abs() >= cfg.drive_min_speed && v * model.signum() < -cfg.runaway_min_mps;
+        let too_fast = v.abs() > model.abs() && error.abs() > excess_limit;
+        if let Some(p) = self.runaway.update(i.now, wrong_way || too_fast)
+            && p >= cfg.drive_persist_s
+        {
+            out.push(Detection {
+                kind: FailureKind::Drive,
+                t_s: i.now,
+                evidence: Evidence {
+                    detector: Detector::DriveRunaway,
+                    value: error.abs(),
+                    threshold: excess_limit,
+                    persisted_s: p,
+                },
+            });
+            self.runaway.since = None;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const DT: f64 = 0.02;
+
+    fn out(steer_rate: f64, steer_error: f64, drive: f64) -> ControlOutput {
+        ControlOutput {
+            steer_rate,
+            drive_speed: drive,
+            steer_error,
+            holding: false,
+            ..ControlOutput::default()
+        }
+    }
+
+    /// Runs `n` steps of a fake module; `reading(k)` gives step k's reading
+    /// and `applied(k)` the previous command. Returns the first detection
+    /// and its step.
+    fn run(
+        n: usize,
+        mut reading: impl FnMut(usize) -> SensorReading,
+        mut applied: impl FnMut(usize) -> ControlOutput,
+    ) -> Option<(usize, Detection)> {
+        let mut d = Detectors::new(DetectorConfig::default(), WheelLimits::default());
+        let mut found = Vec::new();
+        for k in 0..n {
+            let s = reading(k);
+            let a = applied(k);
+            d.step(
+                Inputs {
+                    now: k as f64 * DT,
+                    sensors: &s,
+                    applied: &a,
+                    failures: FailureFlags::HEALTHY,
+                },
+                &mut found,
+            );
+            if let Some(first) = found.first() {
+                return Some((k, *first));
+            }
+        }
+        None
+    }
+
+    fn reading(k: usize, angle: f64, speed: f64, current: f64) -> SensorReading {
+        SensorReading {
+            seq: k as u64 + 1,
+            stamp: k as f64 * DT,
+            steer_angle: angle,
+            wheel_speed: speed,
+            current,
+            ..SensorReading::default()
+        }
+    }
+
+    #[test]
+    fn stuck_steering_is_flagged_within_a_quarter_of_a_second() {
+        let hit = run(
+            50,
+            |k| reading(k, 0.4, 0.0, 0.0),
+            |_| out(std::f64::consts::TAU, 1.0, 0.0),
+        );
+        let (k, d) = hit.expect("detected");
+        assert_eq!(d.kind, FailureKind::Steer);
+        assert_eq!(d.evidence.detector, Detector::SteerTracking);
+        assert!(k as f64 * DT <= 0.25, "took {} s", k as f64 * DT);
+    }
+
+    #[test]
+    fn a_healthy_motor_reversing_is_not_flagged() {
+        // Regression (false steer alarms on healthy wheels after an
+        // ejection): a motor turning at -2 rad/s told +2.1 rad/s takes a
+        // time constant to reverse; judged against the command alone its
+        // travel looked a quarter of what was asked.
+        let tau = 0.03_f64;
+        let mut rate = -2.0_f64;
+        let mut angle = 0.0_f64;
+        let mut angles = vec![0.0];
+        for _ in 0..30 {
+            // 1 ms integration of the first-order motor over each step.
+            for _ in 0..20 {
+                rate += (2.1 - rate) * (1e-3 / tau);
+                angle += rate * 1e-3;
+            }
+            angles.push(angle);
+        }
+        let mut d = Detectors::new(DetectorConfig::default(), WheelLimits::default());
+        d.model_rate = -2.0;
+        let mut found = Vec::new();
+        for (k, a) in angles.iter().enumerate() {
+            let s = reading(k, *a, 0.0, 0.0);
+            let o = out(2.1, 0.05, 0.0);
+            d.step(
+                Inputs {
+                    now: k as f64 * DT,
+                    sensors: &s,
+                    applied: &o,
+                    failures: FailureFlags::HEALTHY,
+                },
+                &mut found,
+            );
+        }
+        assert!(found.is_empty(), "{found:?}");
+    }
+
+    #[test]
+    fn steering_that_lags_a_step_by_its_time_constant_is_not_flagged() {
+        // A healthy motor: first-order response (30 ms) to a 6 rad/s step.
+        let tau = 0.03_f64;
+        let u = 6.0;
+        let angle = |k: usize| {
+            let t = k as f64 * DT;
+            u * (t - tau * (1.0 - (-t / tau).exp()))
+        };
+        let hit = run(
+            25,
+            |k| reading(k, wrap_angle(angle(k)), 0.0, 0.0),
+            |_| out(u, 1.0, 0.0),
+        );
+        assert!(hit.is_none(), "{hit:?}");
+    }
+
+    #[test]
+    fn a_seized_drive_drawing_stall_current_is_flagged() {
+        let stall = 40.0 * 0.1 / 0.1;
+        let hit = run(20, |k| reading(k, 0.0, 0.0, stall), |_| out(0.0, 0.0, 0.5));
+        let (k, d) = hit.expect("detected");
+        assert_eq!(
+            (d.kind, d.evidence.detector),
+            (FailureKind::Drive, Detector::DriveStall)
+        );
+        assert!(k as f64 * DT <= 0.15);
+    }
+
+    #[test]
+    fn a_stopped_rim_without_current_is_not_a_stall() {
+        // No current: an open motor circuit, or a drive not yet pushing;
+        // the stall detector needs the current to say the motor is trying.
+        let hit = run(50, |k| reading(k, 0.0, 0.0, 0.5), |_| out(0.0, 0.0, 0.5));
+        assert!(hit.is_none());
+    }
+
+    #[test]
+    fn a_runaway_drive_is_flagged_and_lag_is_not() {
+        let hit = run(20, |k| reading(k, 0.0, 1.0, 5.0), |_| out(0.0, 0.0, 0.3));
+        let (_, d) = hit.expect("detected");
+        assert_eq!(d.evidence.detector, Detector::DriveRunaway);
+        // Decelerating at 2 m/s² behind a 50 ms lag: 0.1 m/s behind.
+        let hit = run(
+            50,
+            |k| reading(k, 0.0, (1.0 - 2.0 * k as f64 * DT).max(0.0) + 0.1, 5.0),
+            |k| out(0.0, 0.0, (1.0 - 2.0 * k as f64 * DT).max(0.0)),
+        );
+        assert!(hit.is_none(), "{hit:?}");
+        // Driven backwards by the motor while told forwards.
+        let hit = run(20, |k| reading(k, 0.0, -0.4, 5.0), |_| out(0.0, 0.0, 0.3));
+        assert_eq!(hit.map(|(_, d)| d.kind), Some(FailureKind::Drive));
+    }
+
+    #[test]
+    fn readings_that_stop_changing_are_a_dropout_of_both() {
+        let hit = run(
+            30,
+            |k| reading(k.min(3), 0.0, 0.0, 0.0),
+            |_| out(0.0, 0.0, 0.0),
+        );
+        let (k, d) = hit.expect("detected");
+        assert_eq!(
+            (d.kind, d.evidence.detector),
+            (FailureKind::Both, Detector::SensorDropout)
+        );
+        // Fresh at step 3 (t = 0.06 s); more than 0.1 s later.
+        assert!((k as f64 * DT - 0.06) > 0.1 - 1e-9 && (k as f64 * DT - 0.06) < 0.15);
+    }
+
+    #[test]
+    fn a_non_finite_angle_is_a_steering_sensor_failure() {
+        let hit = run(
+            10,
+            |k| reading(k, if k >= 2 { f64::NAN } else { 0.0 }, 0.0, 0.0),
+            |_| out(0.0, 0.0, 0.0),
+        );
+        let (_, d) = hit.expect("detected");
+        assert_eq!(
+            (d.kind, d.evidence.detector),
+            (FailureKind::Steer, Detector::SensorDropout)
+        );
+    }
+
+    #[test]
+    fn a_holding_wheel_is_not_judged() {
+        let hit = run(
+            50,
+            |k| reading(k, 0.4, 0.0, 4.0),
+            |_| ControlOutput {
+                steer_rate: 6.0,
+                steer_error: 1.0,
+                drive_speed: 0.5,
+                holding: true,
+                ..ControlOutput::default()
+            },
+        );
+        assert!(hit.is_none());
+    }
+}
