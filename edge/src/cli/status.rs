@@ -483,7 +483,13 @@ mod tests {
         old.eject_recommended.clear();
         old.ejected.clear();
         let text = format_status(&old);
-        assert!(text.contains("this CLI speaks 1"), "{text}");
+        assert!(
+            text.contains(&format!(
+                "this CLI speaks {}",
+                newheel_schemas::PROTOCOL_VERSION
+            )),
+            "{text}"
+        );
         assert!(text.contains("goal      none"), "{text}");
         assert!(!text.contains("faults"), "{text}");
         assert!(!text.contains("eject"), "{text}");
