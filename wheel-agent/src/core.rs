@@ -3,8 +3,9 @@
 //! simulator's fast mode both drive it.
 
 use newheel_schemas::{
-    ActuatorCommand, Coupling, Detection, FailureFlags, InstanceId, PROTOCOL_VERSION, RobotId,
-    SensorReading, WheelId, WheelInfo, WheelLimits, WheelSetpoint, WheelState,
+    ActuatorCommand, Coupling, Detection, Detector, FailureFlags, FailureKind, InstanceId,
+    PROTOCOL_VERSION, RobotId, SensorReading, WheelId, WheelInfo, WheelLimits, WheelSetpoint,
+    WheelState,
 };
 
 use crate::controller::{ControlOutput, ControllerConfig, LocalController};
@@ -101,6 +102,8 @@ pub struct WheelCore {
     detectors: Option<Detectors>,
     detections: Vec<Detection>,
     fired: Vec<Detection>,
+    /// Time of the event being handled, s.
+    now: f64,
     info_rev: u32,
     cmd_seq: u64,
     state_seq: u64,
@@ -123,6 +126,7 @@ impl WheelCore {
             detectors,
             detections: Vec::new(),
             fired: Vec::new(),
+            now: 0.0,
             info_rev: 1,
             cmd_seq: 0,
             state_seq: 0,
@@ -175,6 +179,7 @@ impl WheelCore {
 
     /// Handles one event at time `now` s, appending actions to `out`.
     pub fn handle(&mut self, now: f64, event: WheelEvent, out: &mut Vec<WheelAction>) {
+        self.now = now;
         match event {
             WheelEvent::Setpoint(sp) => {
                 if sp.instance == self.cfg.instance
@@ -229,6 +234,18 @@ impl WheelCore {
             &mut self.fired,
         );
         for f in &self.fired {
+            let logged = self
+                .detections
+                .iter()
+                .any(|d| d.evidence.detector == f.evidence.detector && d.kind == f.kind);
+            if f.evidence.detector == Detector::SensorDropout && f.kind == FailureKind::Both {
+                // Stale readings: dead while they last, not latched (see
+                // `Detectors::dropped_out`).
+                if !logged {
+                    self.detections.push(*f);
+                }
+                continue;
+            }
             // A stuck steering motor is stuck where it reads now (an
             // earlier detection keeps its angle).
             let angle = if self.detected.steer_failed {
@@ -240,12 +257,7 @@ impl WheelCore {
             };
             let before = self.detected;
             f.kind.apply(&mut self.detected, angle);
-            if self.detected != before
-                && !self
-                    .detections
-                    .iter()
-                    .any(|d| d.evidence.detector == f.evidence.detector && d.kind == f.kind)
-            {
+            if self.detected != before && !logged {
                 self.detections.push(*f);
             }
         }
@@ -290,9 +302,25 @@ impl WheelCore {
         self.set_failures(r, out);
     }
 
-    /// The flags are what the hardware reports or the detectors latched.
+    /// The flags are what the hardware reports or the detectors latched,
+    /// and both while the readings have dropped out.
     fn set_failures(&mut self, reported: FailureFlags, out: &mut Vec<WheelAction>) {
-        let d = self.detected;
+        let mut d = self.detected;
+        if self
+            .detectors
+            .as_ref()
+            .is_some_and(|x| x.dropped_out(self.now))
+        {
+            let angle = if d.steer_failed {
+                d.steer_angle
+            } else {
+                self.last_sensors
+                    .map(|s| s.steer_angle)
+                    .filter(|a| a.is_finite())
+                    .unwrap_or(0.0)
+            };
+            FailureKind::Both.apply(&mut d, angle);
+        }
         let f = FailureFlags {
             steer_failed: reported.steer_failed || d.steer_failed,
             steer_angle: if reported.steer_failed {

@@ -9,7 +9,7 @@
 //! | steer tracking | measured ÷ expected steering travel while a rate ≥ 0.05 rad/s is commanded (expected: the command through the motor's first-order response, 30 ms) | ratio < 0.3 in two windows in a row, each ≥ 0.1 s and ≥ 0.02 rad expected | steer |
 //! | drive stall | current while the drive is commanded ≥ 0.1 m/s and the rim turns at < 30 % of it | ≥ 60 % of stall current for 0.1 s | drive |
 //! | drive runaway | rim speed minus the speed a healthy drive would have (the command through its first-order response, 50 ms, within its acceleration limit) | beyond max(0.25 m/s, 50 %) faster or the wrong way, for 0.1 s | drive |
-//! | sensor dropout | age of the newest changed reading; non-finite values | no fresh reading for 0.1 s (5 periods): both; a non-finite angle or speed for 0.04 s: steer or drive | both / steer / drive |
+//! | sensor dropout | age of the newest changed reading; non-finite values | no fresh reading for 0.25 s: both, until readings have been fresh again for 0.5 s (the one detection that does not latch); a non-finite angle or speed for 0.04 s: steer or drive | both / steer / drive |
 //!
 //! The command side of each comparison is the command sent at the
 //! previous step, the one the motors have been following since. Steering
@@ -67,6 +67,10 @@ pub struct DetectorConfig {
     pub drive_tau_s: f64,
     /// Dropout: no fresh reading for this long, s.
     pub dropout_s: f64,
+    /// Dropout: readings fresh again for this long end it, s. Unlike the
+    /// other detections a dropout does not latch: the module is treated as
+    /// dead while its readings are stale, and comes back when they resume.
+    pub dropout_recover_s: f64,
     /// Non-finite readings for this long, s.
     pub nonfinite_s: f64,
 }
@@ -89,7 +93,8 @@ impl Default for DetectorConfig {
             runaway_ratio: 0.5,
             drive_persist_s: 0.1,
             drive_tau_s: 0.05,
-            dropout_s: 0.1,
+            dropout_s: 0.25,
+            dropout_recover_s: 0.5,
             nonfinite_s: 0.04,
         }
     }
@@ -152,6 +157,10 @@ pub struct Detectors {
     /// The rim speed a healthy drive would have now, m/s (`None` until
     /// first seen).
     model_speed: Option<f64>,
+    /// The readings are stale (a dropout is in progress).
+    stale: bool,
+    /// When the readings last became fresh again after a dropout, s.
+    recovered_at: Option<f64>,
     /// (seq, stamp, wheel time) of the newest reading that changed.
     fresh: Option<(u64, f64, f64)>,
     last: Option<(f64, f64)>,
@@ -171,6 +180,8 @@ impl Detectors {
             bad_speed: Persist::default(),
             model_rate: 0.0,
             model_speed: None,
+            stale: false,
+            recovered_at: None,
             fresh: None,
             last: None,
         }
@@ -179,6 +190,15 @@ impl Detectors {
     /// Forgets all history (after a repair or a new coupling).
     pub fn reset(&mut self) {
         *self = Detectors::new(self.cfg, self.limits);
+    }
+
+    /// A dropout is in progress, or ended less than `dropout_recover_s`
+    /// ago: treat the module as dead (both failed).
+    pub fn dropped_out(&self, now: f64) -> bool {
+        self.stale
+            || self
+                .recovered_at
+                .is_some_and(|t| now - t < self.cfg.dropout_recover_s)
     }
 
     /// The stall current, A.
@@ -204,23 +224,36 @@ impl Detectors {
             !i.failures.steer_failed && !self.limits.passive,
             !i.failures.drive_failed && !self.limits.passive,
         );
-        // Dropout: the reading stopped changing.
+        // Dropout: the reading stopped changing. Judged from the first real
+        // reading on (hardware not yet heard from reads sequence 0): a
+        // simulator or driver still starting up is not a dropout.
+        if s.seq == 0 && self.fresh.is_none() {
+            return;
+        }
         let fresh = match self.fresh {
             Some((seq, stamp, _)) => s.seq != seq || s.stamp != stamp,
             None => true,
         };
         if fresh {
             self.fresh = Some((s.seq, s.stamp, now));
+            if self.stale {
+                self.stale = false;
+                self.recovered_at = Some(now);
+            }
         }
         let age = self.fresh.map_or(0.0, |(_, _, at)| now - at);
-        if age > self.cfg.dropout_s && (steer_ok || drive_ok) {
-            out.push(fire(
-                FailureKind::Both,
-                Detector::SensorDropout,
-                age,
-                self.cfg.dropout_s,
-                age,
-            ));
+        if age > self.cfg.dropout_s {
+            if !self.stale {
+                self.stale = true;
+                self.recovered_at = None;
+                out.push(fire(
+                    FailureKind::Both,
+                    Detector::SensorDropout,
+                    age,
+                    self.cfg.dropout_s,
+                    age,
+                ));
+            }
             return;
         }
         // Non-finite values.
@@ -552,7 +585,7 @@ mod tests {
     }
 
     #[test]
-    fn readings_that_stop_changing_are_a_dropout_of_both() {
+    fn readings_that_stop_changing_are_a_dropout_of_both_until_they_resume() {
         let hit = run(
             30,
             |k| reading(k.min(3), 0.0, 0.0, 0.0),
@@ -563,8 +596,45 @@ mod tests {
             (d.kind, d.evidence.detector),
             (FailureKind::Both, Detector::SensorDropout)
         );
-        // Fresh at step 3 (t = 0.06 s); more than 0.1 s later.
-        assert!((k as f64 * DT - 0.06) > 0.1 - 1e-9 && (k as f64 * DT - 0.06) < 0.15);
+        // Fresh at step 3 (t = 0.06 s); more than 0.25 s later.
+        let after = k as f64 * DT - 0.06;
+        assert!(after > 0.25 - 1e-9 && after < 0.3, "{after}");
+        // Stale from step 3 to 30, fresh again after: recovers 0.5 s later.
+        let mut d = Detectors::new(DetectorConfig::default(), WheelLimits::default());
+        let mut found = Vec::new();
+        let mut dropped = Vec::new();
+        for k in 0..100 {
+            let s = reading(if (3..30).contains(&k) { 3 } else { k }, 0.0, 0.0, 0.0);
+            let now = k as f64 * DT;
+            d.step(
+                Inputs {
+                    now,
+                    sensors: &s,
+                    applied: &out(0.0, 0.0, 0.0),
+                    failures: FailureFlags::HEALTHY,
+                },
+                &mut found,
+            );
+            dropped.push(d.dropped_out(now));
+        }
+        assert_eq!(found.len(), 1, "one detection per episode");
+        assert!(dropped[29] && dropped[50] && !dropped[60] && !dropped[99]);
+    }
+
+    /// Regression (a distributed run's wheel latched dead at start-up): the
+    /// simulator's first sensor reading arrived late and the reading the
+    /// hardware shell returns before it (sequence 0) counted as a dropout.
+    #[test]
+    fn hardware_not_yet_heard_from_is_not_a_dropout() {
+        let hit = run(
+            50,
+            |k| SensorReading {
+                stamp: k as f64 * DT,
+                ..SensorReading::default()
+            },
+            |_| out(0.0, 0.0, 0.0),
+        );
+        assert!(hit.is_none());
     }
 
     #[test]
