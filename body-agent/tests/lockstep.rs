@@ -309,6 +309,12 @@ fn a_wheel_whose_sensors_freeze_flags_itself_and_the_body_logs_the_evidence() {
     assert!(d.evidence.value > d.evidence.threshold);
     assert_eq!(d.action.mode_before, MotionMode::Omni);
     assert_eq!(d.action.mode_after, MotionMode::DeadDrag);
+    // What `newheel status --watch` prints: the evidence and the action.
+    assert!(
+        fault.message.contains("sensor_dropout") && fault.message.contains("omni -> dead_drag"),
+        "{}",
+        fault.message
+    );
     // Logged once, however many states and infos follow.
     w.run_for(0.5);
     let n = w
