@@ -57,3 +57,45 @@ async fn omni_4_distributed_ends_where_fast_mode_does() {
         dist.final_pose
     );
 }
+
+/// Issue 7 over the network: a drive seizes silently mid-run; the wheel agent
+/// (its own Zenoh peer) flags the stall itself, the body adapts, the
+/// detection reaches the status `faults` with its evidence and action, and
+/// the robot still reaches its goal. No timing goal here (real time on a
+/// shared machine): `sim-agent detection` measures the latency.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_silent_drive_failure_is_detected_over_zenoh_and_the_robot_still_arrives() {
+    let s = Scenario::load("silent-drive-4").unwrap();
+    let opts = Options {
+        listen: "tcp/127.0.0.1:0".to_owned(),
+        narrate: false,
+        record: None,
+    };
+    let (dist, _) = tokio::time::timeout(
+        std::time::Duration::from_secs(120),
+        run_distributed(&s, &opts),
+    )
+    .await
+    .expect("the distributed run finishes")
+    .unwrap();
+    assert!(dist.reached, "{dist:?}");
+    let on_w3: Vec<_> = dist.detections.iter().filter(|d| d.wheel == "w3").collect();
+    assert!(
+        dist.detections.iter().all(|d| d.wheel == "w3"),
+        "a healthy wheel was blamed: {:?}",
+        dist.detections
+    );
+    let d = on_w3
+        .iter()
+        .find(|d| d.kind == newheel_schemas::FailureKind::Drive)
+        .unwrap_or_else(|| panic!("w3's drive not detected: {:?}", dist.detections));
+    assert_eq!(d.by, newheel_schemas::DetectedBy::Wheel, "{d:?}");
+    assert!(d.value > d.threshold, "{d:?}");
+    assert!(d.action.contains("steered_drag"), "{d:?}");
+    // Found after the failure, not before it.
+    assert!(d.latency_s.is_some_and(|l| l >= 0.0), "{d:?}");
+    assert!(
+        dist.modes
+            .contains(&newheel_schemas::MotionMode::SteeredDrag)
+    );
+}
