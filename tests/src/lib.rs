@@ -20,6 +20,7 @@ pub mod net;
 
 use std::path::PathBuf;
 use std::process::{Child, Command, Output};
+use std::sync::OnceLock;
 
 /// The workspace root.
 pub fn repo_root() -> PathBuf {
@@ -37,8 +38,19 @@ pub fn robot_file(name: &str) -> PathBuf {
         .join(format!("{name}.toml"))
 }
 
+/// Where [`bin`] looks instead of next to the running executable, once set
+/// (`newheel-bench --agents-dir`).
+static BIN_DIR: OnceLock<PathBuf> = OnceLock::new();
+
+/// Makes [`bin`] take the binaries from `dir` (e.g. `target/deploy`, to
+/// measure the deployment build). Only the first call counts.
+pub fn set_bin_dir(dir: PathBuf) {
+    let _ = BIN_DIR.set(dir);
+}
+
 /// The path of workspace binary `name`, next to the running test's
-/// `deps/` folder (or next to the running binary).
+/// `deps/` folder (or next to the running binary), or in the folder given
+/// to [`set_bin_dir`].
 ///
 /// # Panics
 /// If the binary has not been built: run the tests with
@@ -48,7 +60,9 @@ pub fn bin(name: &str) -> PathBuf {
     let here = exe.parent().expect("the executable's folder");
     // A test runs from target/<profile>/deps; a binary of this crate (the
     // bench) from target/<profile> itself.
-    let path = if here.ends_with("deps") {
+    let path = if let Some(dir) = BIN_DIR.get() {
+        dir.join(name)
+    } else if here.ends_with("deps") {
         here.parent().unwrap_or(here).join(name)
     } else {
         here.join(name)

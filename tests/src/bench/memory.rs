@@ -1,13 +1,17 @@
 //! Resident memory of agent processes at steady state: a body-agent and
 //! four wheel-agent processes (the release binaries) driving a robot on
 //! loopback, read from `/proc/<pid>/status` after they have run a while.
+//! Beside the resident set (the goal), its anonymous part: heap and stacks,
+//! the memory that is the agent's own. The rest is the executable's and the
+//! libraries' file pages, clean, shared by every agent started from the same
+//! binary, and more or less of it is mapped depending on the page cache.
 
 use std::time::Duration;
 
 use anyhow::{Result, bail};
 use newheel_schemas::{Command, CommandReply, DriveCommand, WireFormat};
 
-use super::fleet::rss_mb;
+use super::fleet::{rss_mb, status_mb};
 use super::{Figure, Goal, Size, median, progress};
 use crate::net::{Hub, command, spawn_body_process, spawn_wheel_process, wait_status};
 
@@ -50,8 +54,27 @@ pub async fn run(size: Size) -> Result<Vec<Figure>> {
         .map(|w| rss_mb(&w.pid().to_string()))
         .collect();
     let worst = wheel_mb.iter().copied().fold(f64::NAN, f64::max);
+    let body_anon_mb = status_mb(&body.pid().to_string(), "RssAnon:");
+    let wheel_anon_mb: Vec<f64> = wheels
+        .iter()
+        .map(|w| status_mb(&w.pid().to_string(), "RssAnon:"))
+        .collect();
     Ok(vec![
         Figure::new("memory", "body_agent_rss_mb", body_mb, "MB", Goal::None),
+        Figure::new(
+            "memory",
+            "body_agent_rss_anon_mb",
+            body_anon_mb,
+            "MB",
+            Goal::None,
+        ),
+        Figure::new(
+            "memory",
+            "wheel_agent_rss_anon_mb_median",
+            median(&wheel_anon_mb),
+            "MB",
+            Goal::None,
+        ),
         Figure::new(
             "memory",
             "wheel_agent_rss_mb_median",

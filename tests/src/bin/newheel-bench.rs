@@ -26,6 +26,12 @@ struct Args {
     /// the counts the goals are stated for (several minutes).
     #[arg(long)]
     quick: bool,
+    /// Folder of the agent binaries the networked benchmarks start (default:
+    /// beside newheel-bench, i.e. target/release). `target/deploy` measures
+    /// the deployment build (`cargo build --profile deploy --bin wheel-agent
+    /// --bin body-agent`).
+    #[arg(long, value_name = "DIR")]
+    agents_dir: Option<std::path::PathBuf>,
     /// Which benchmarks to run (default: all).
     #[arg(value_name = "NAME")]
     names: Vec<String>,
@@ -44,6 +50,17 @@ fn main() -> Result<()> {
         if !NAMES.contains(&n.as_str()) {
             bail!("unknown benchmark {n:?}; known: {}", NAMES.join(", "));
         }
+    }
+    if let Some(dir) = &args.agents_dir {
+        for agent in ["wheel-agent", "body-agent"] {
+            if !dir.join(agent).is_file() {
+                bail!(
+                    "--agents-dir {}: no {agent} there; build it first (e.g. `cargo build --profile deploy --bin {agent}`)",
+                    dir.display()
+                );
+            }
+        }
+        newheel_tests::set_bin_dir(dir.clone());
     }
     let size = if args.quick { Size::Quick } else { Size::Full };
     let wanted = |n: &str| args.names.is_empty() || args.names.iter().any(|a| a == n);
