@@ -81,6 +81,17 @@ pub struct Args {
 }
 
 impl Args {
+    /// The Zenoh flags, with the session opening at once: a wheel agent
+    /// needs nothing from the network to start, and a module that is
+    /// plugged in should join without waiting on Zenoh's scouting delay
+    /// ([`ZenohArgs::open_at_once`]).
+    pub fn zenoh_args(&self) -> ZenohArgs {
+        ZenohArgs {
+            open_at_once: true,
+            ..self.zenoh.clone()
+        }
+    }
+
     /// The agent configuration, checked.
     pub fn to_config(&self) -> anyhow::Result<WheelAgentConfig> {
         let limits = WheelLimits {
@@ -140,5 +151,27 @@ impl Args {
             },
             coupling,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use clap::Parser;
+
+    use super::Args;
+
+    #[test]
+    fn a_wheel_agent_opens_its_session_without_waiting_for_gossiped_peers() {
+        let args = Args::try_parse_from(["wheel-agent", "--id", "w1"]).unwrap();
+        let config = args.zenoh_args().to_config().unwrap();
+        assert_eq!(
+            config
+                .get_json("open/return_conditions/connect_scouted")
+                .unwrap(),
+            "false"
+        );
+        // Everything else is the user's.
+        assert_eq!(args.zenoh_args().multicast, args.zenoh.multicast);
+        assert!(args.to_config().is_ok());
     }
 }

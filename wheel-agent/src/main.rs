@@ -20,7 +20,7 @@ async fn main() -> ExitCode {
             return ExitCode::from(1);
         }
     };
-    newheel_edge::net::run_agent("wheel-agent", &args.zenoh, |session, shutdown| {
+    newheel_edge::net::run_agent("wheel-agent", &args.zenoh_args(), |session, shutdown| {
         newheel_wheel_agent::run(config, session, shutdown)
     })
     .await

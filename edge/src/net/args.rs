@@ -28,6 +28,8 @@
 //!      (every 250 ms at first, backing off to every 2 s). A client, which
 //!      is useless without its router, retries for 10 s and then fails;
 //!    - `scouting/gossip`: enabled, single hop (see below);
+//!    - `open/return_conditions/connect_scouted`: false when
+//!      [`ZenohArgs::open_at_once`] is set (the wheel agent);
 //!    - `adminspace`: enabled, read-only, so that
 //!      [`listening_locators`](super::listening_locators) can read the real
 //!      listening port back.
@@ -176,6 +178,18 @@ pub struct ZenohArgs {
     /// [`ZenohArgs::loopback_test`]). Not a command-line flag.
     #[arg(skip)]
     pub no_default_endpoints: bool,
+
+    /// When set, `open` returns as soon as the session has started, without
+    /// waiting up to `scouting/delay` (500 ms) for the peers it learns of by
+    /// gossip to connect and send their declarations
+    /// (`open/return_conditions/connect_scouted: false`, without a config
+    /// file). For agents that need nothing from the network at start: the
+    /// wheel agent, whose join time it is. Zenoh 1.10.2 sometimes misses
+    /// that condition when a gossiped peer connects to us as we connect to
+    /// it, and the open then waits the whole delay (about one join in 100
+    /// took 500 ms; BENCHMARKS.md). Not a command-line flag; `--cfg` wins.
+    #[arg(skip)]
+    pub open_at_once: bool,
 }
 
 impl ZenohArgs {
@@ -304,6 +318,9 @@ impl ZenohArgs {
 
         insert(config, "scouting/gossip/enabled", "true")?;
         insert(config, "scouting/gossip/multihop", "false")?;
+        if self.open_at_once {
+            insert(config, "open/return_conditions/connect_scouted", "false")?;
+        }
 
         insert(config, "adminspace/enabled", "true")?;
         insert(
@@ -443,6 +460,30 @@ mod tests {
         assert_eq!(get(&config, "adminspace/permissions/write"), false);
         assert_eq!(get(&config, "connect/exit_on_failure/peer"), false);
         assert_eq!(get(&config, "connect/timeout_ms/peer"), -1);
+        // Zenoh's default (unset, i.e. true): open waits for the gossiped
+        // peers' declarations.
+        assert_ne!(
+            get(&config, "open/return_conditions/connect_scouted"),
+            false
+        );
+    }
+
+    /// The join tail: a wheel agent's open waited Zenoh's whole 500 ms
+    /// scouting delay about once in 100 starts.
+    #[test]
+    fn slow_join_open_at_once_skips_the_wait_for_gossiped_peers() {
+        let mut args = parse(&[]);
+        args.open_at_once = true;
+        let config = args.to_config().unwrap();
+        assert_eq!(
+            get(&config, "open/return_conditions/connect_scouted"),
+            false
+        );
+        // --cfg still wins.
+        let mut args = parse(&["--cfg", "open/return_conditions/connect_scouted:true"]);
+        args.open_at_once = true;
+        let config = args.to_config().unwrap();
+        assert_eq!(get(&config, "open/return_conditions/connect_scouted"), true);
     }
 
     #[test]

@@ -24,6 +24,8 @@ use crate::net::{Hub, spawn_body, spawn_wheel, spawn_wheel_process};
 
 const ROBOT: &str = "disc";
 const TRIAL_TIMEOUT: Duration = Duration::from_secs(5);
+/// Joins slower than this are reported on stderr with their breakdown.
+const SLOW_JOIN_MS: f64 = 150.0;
 
 /// Waits for a status in which `pred` holds; the instant it arrived.
 async fn status_until(
@@ -57,6 +59,9 @@ async fn join(hub: &Hub, states: &Sub) -> Result<(ChildGuard, f64)> {
     let t0 = Instant::now();
     let child = spawn_wheel_process(hub, "w4", ROBOT, (0.3, -0.3, 0.0));
     let deadline = t0 + TRIAL_TIMEOUT;
+    // When its first state (no setpoint yet) arrived: the process is up
+    // and publishing; the rest of the join is the body's discovery.
+    let mut first_state_ms = None;
     loop {
         let left = deadline.saturating_duration_since(Instant::now());
         let s = tokio::time::timeout(left, states.recv_async())
@@ -66,11 +71,22 @@ async fn join(hub: &Hub, states: &Sub) -> Result<(ChildGuard, f64)> {
         if !s.key_expr().as_str().contains("/wheel/w4/") {
             continue;
         }
-        if let Ok(st) = decode_sample::<WheelState>(&s)
-            && st.setpoint_seq > 0
-        {
-            return Ok((child, t0.elapsed().as_secs_f64() * 1e3));
+        let Ok(st) = decode_sample::<WheelState>(&s) else {
+            continue;
+        };
+        let ms = t0.elapsed().as_secs_f64() * 1e3;
+        if st.setpoint_seq == 0 {
+            first_state_ms.get_or_insert(ms);
+            continue;
         }
+        if ms > SLOW_JOIN_MS {
+            let up = first_state_ms.map_or("none".to_owned(), |t| format!("{t:.0} ms"));
+            progress(
+                "discovery",
+                &format!("slow join: {ms:.0} ms (first state without a setpoint: {up})"),
+            );
+        }
+        return Ok((child, ms));
     }
 }
 
@@ -149,52 +165,23 @@ pub async fn run(size: Size) -> Result<Vec<Figure>> {
         }
     }
     let freeze_goal = 3.0 * period_ms + 20.0;
-    let mut out = vec![
-        Figure::new(
-            "discovery",
-            "join_p50_ms",
-            quantile(&joins, 0.5),
-            "ms",
-            Goal::None,
-        ),
-        Figure::new(
-            "discovery",
-            "join_p99_ms",
-            quantile(&joins, 0.99),
-            "ms",
-            Goal::AtMost(150.0),
-        ),
-        Figure::new(
-            "discovery",
-            "crash_p50_ms",
-            quantile(&crashes, 0.5),
-            "ms",
-            Goal::None,
-        ),
-        Figure::new(
-            "discovery",
-            "crash_p99_ms",
-            quantile(&crashes, 0.99),
-            "ms",
-            Goal::AtMost(50.0),
-        ),
-        Figure::new(
-            "discovery",
-            "freeze_p50_ms",
-            quantile(&freezes, 0.5),
-            "ms",
-            Goal::None,
-        ),
-        Figure::new(
-            "discovery",
-            "freeze_p99_ms",
-            quantile(&freezes, 0.99),
-            "ms",
-            Goal::AtMost(freeze_goal),
-        ),
-    ];
-    for f in &mut out {
-        f.goal = f.goal.take().map(|g| format!("{g} (n = {trials})"));
+    let mut out = Vec::new();
+    for (case, samples, goal) in [
+        ("join", &joins, 150.0),
+        ("crash", &crashes, 50.0),
+        ("freeze", &freezes, freeze_goal),
+    ] {
+        let n = samples.len();
+        let max = samples.iter().copied().fold(f64::NAN, f64::max);
+        for (stat, value, goal) in [
+            ("p50", quantile(samples, 0.5), Goal::None),
+            ("p99", quantile(samples, 0.99), Goal::AtMost(goal)),
+            ("max", max, Goal::None),
+        ] {
+            let mut f = Figure::new("discovery", &format!("{case}_{stat}_ms"), value, "ms", goal);
+            f.goal = f.goal.take().map(|g| format!("{g} (n = {n})"));
+            out.push(f);
+        }
     }
     drop(others);
     Ok(out)
