@@ -7,8 +7,11 @@
 //! Beside it, in the same run and the same process layout (every agent a
 //! separate Zenoh session meshed on loopback through one router), a raw
 //! Zenoh relay chain with the same hops: the peer puts a sequence number,
-//! one relay fans it out to four keys, four relays echo it back. Commands
-//! to the two alternate, so drift on this shared machine hits both alike.
+//! one relay fans it out to four keys, four relays echo it back. It also
+//! carries the same copies: the fan-out reaches the probe too (as the
+//! setpoints do, which the probe watches), and the echoes reach the first
+//! relay too (as the wheel states reach the body). Commands to the two
+//! alternate, so drift on this shared machine hits both alike.
 //!
 //! The body is tuned without acceleration limits so the first setpoint
 //! after a command carries the commanded speed exactly, which identifies
@@ -144,10 +147,22 @@ async fn agents_once(probe: &Session, r: &Robot, speed: f64) -> Result<f64> {
     }
 }
 
-/// The raw relay chain: `_relays` keep the relay tasks' sessions alive.
+/// The raw relay chain: `_relays` keep the relay tasks' sessions alive,
+/// `_listeners` the subscribers that mirror the robot's other traffic.
 struct Chain {
     _relays: Vec<tokio::task::JoinHandle<()>>,
+    _listeners: Vec<zenoh::pubsub::Subscriber<()>>,
     back: Sub,
+}
+
+/// A subscriber that takes every sample on `key` and drops it: the same
+/// routing and delivery work as a real one.
+async fn listen(session: &Session, key: &str) -> Result<zenoh::pubsub::Subscriber<()>> {
+    session
+        .declare_subscriber(key.to_owned())
+        .callback(|_| {})
+        .await
+        .map_err(anyhow::Error::from_boxed)
 }
 
 async fn relay(
@@ -171,9 +186,18 @@ async fn relay(
     }))
 }
 
+/// The chain carries the same messages to the same places as the robot:
+/// the fan-out also reaches the probe (which watches the setpoints to
+/// identify the command's), and the echoes also reach the first relay
+/// (the body, which takes every wheel state).
 async fn start_chain(hub: &Hub, probe: &Session) -> Result<Chain> {
     let fan: Vec<String> = (1..=4).map(|k| format!("bench/chain/sp/w{k}")).collect();
-    let mut relays = vec![relay(hub.peer().await, "bench/chain/in".into(), fan.clone()).await?];
+    let first = hub.peer().await;
+    let listeners = vec![
+        listen(&first, "bench/chain/st/*").await?,
+        listen(probe, "bench/chain/sp/*").await?,
+    ];
+    let mut relays = vec![relay(first, "bench/chain/in".into(), fan.clone()).await?];
     for (k, from) in fan.iter().enumerate() {
         relays.push(
             relay(
@@ -187,6 +211,7 @@ async fn start_chain(hub: &Hub, probe: &Session) -> Result<Chain> {
     let back = subscribe(probe, "bench/chain/st/*".to_owned(), 1024).await?;
     Ok(Chain {
         _relays: relays,
+        _listeners: listeners,
         back,
     })
 }
@@ -236,8 +261,19 @@ pub async fn run(size: Size) -> Result<Vec<Figure>> {
             bail!("the robot never applied a command");
         }
     }
+    // The same for the raw chain, whose relays' declarations may still be
+    // on their way; then a warm-up that is not measured (a loss here is
+    // not an error: the measured commands count their own losses).
+    let warm = Instant::now();
+    let mut k = 1_000_000u64;
+    while chain_once(&probe, &chain, k).await.is_err() {
+        k += 1;
+        if warm.elapsed() > Duration::from_secs(15) {
+            bail!("the raw relay chain never delivered a message");
+        }
+    }
     for k in 0..50u64 {
-        chain_once(&probe, &chain, 1_000_000 + k).await?;
+        let _ = chain_once(&probe, &chain, 2_000_000 + k).await;
     }
     progress(
         "latency",
