@@ -28,6 +28,8 @@
 //!      (every 250 ms at first, backing off to every 2 s). A client, which
 //!      is useless without its router, retries for 10 s and then fails;
 //!    - `scouting/gossip`: enabled, single hop (see below);
+//!    - `transport/link/tx/queue/size/real_time`: 16 batches, Zenoh's
+//!      largest, instead of 2 (see [`REAL_TIME_QUEUE_BATCHES`]);
 //!    - `open/return_conditions/connect_scouted`: false when
 //!      [`ZenohArgs::open_at_once`] is set (the wheel agent);
 //!    - `adminspace`: enabled, read-only, so that
@@ -68,6 +70,14 @@ use super::NetError;
 /// and the one a router listens on: the conventional Zenoh port on the
 /// loopback interface.
 pub const DEFAULT_ROUTER_ENDPOINT: &str = "tcp/127.0.0.1:7447";
+
+/// Batches in each link's real-time transmission queue (Zenoh allows 1 to
+/// 16; its default is 2). Setpoints, wheel states and hardware readings
+/// are real-time and express, one batch each, with congestion control
+/// `Drop`: a body that sends its wheels' setpoints through a router puts
+/// one burst per tick on one link, and with 2 batches Zenoh dropped some
+/// of them whenever its transmit task was more than 1 ms behind.
+pub const REAL_TIME_QUEUE_BATCHES: usize = 16;
 
 /// The endpoint a peer listens on when nothing else is said: an ephemeral
 /// port chosen by the OS, on the loopback interface only.
@@ -318,6 +328,17 @@ impl ZenohArgs {
 
         insert(config, "scouting/gossip/enabled", "true")?;
         insert(config, "scouting/gossip/multihop", "false")?;
+        // Control data is real-time, express (one message, one batch) and
+        // dropped rather than queued behind. Zenoh's real-time queue holds
+        // 2 batches, so a body's per-tick burst of setpoints on one link
+        // (through a router) waited up to `wait_before_drop` (1 ms) per
+        // message and then lost some (BENCHMARKS.md, fleet). Batches are
+        // allocated lazily: the larger queue costs memory only when used.
+        insert(
+            config,
+            "transport/link/tx/queue/size/real_time",
+            &REAL_TIME_QUEUE_BATCHES.to_string(),
+        )?;
         if self.open_at_once {
             insert(config, "open/return_conditions/connect_scouted", "false")?;
         }
@@ -460,12 +481,29 @@ mod tests {
         assert_eq!(get(&config, "adminspace/permissions/write"), false);
         assert_eq!(get(&config, "connect/exit_on_failure/peer"), false);
         assert_eq!(get(&config, "connect/timeout_ms/peer"), -1);
+        assert_eq!(
+            get(&config, "transport/link/tx/queue/size/real_time"),
+            REAL_TIME_QUEUE_BATCHES
+        );
         // Zenoh's default (unset, i.e. true): open waits for the gossiped
         // peers' declarations.
         assert_ne!(
             get(&config, "open/return_conditions/connect_scouted"),
             false
         );
+    }
+
+    /// The fleet's missing setpoints: Zenoh's 2-batch real-time queue
+    /// dropped express setpoints from a body's per-tick burst. The queue
+    /// is larger by default, and a file or `--cfg` can still set it.
+    #[test]
+    fn dropped_setpoint_bursts_real_time_queue_is_16_batches() {
+        let config = parse(&["--mode", "client"]).to_config().unwrap();
+        assert_eq!(get(&config, "transport/link/tx/queue/size/real_time"), 16);
+        let config = parse(&["--cfg", "transport/link/tx/queue/size/real_time:4"])
+            .to_config()
+            .unwrap();
+        assert_eq!(get(&config, "transport/link/tx/queue/size/real_time"), 4);
     }
 
     /// The join tail: a wheel agent's open waited Zenoh's whole 500 ms

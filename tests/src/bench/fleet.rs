@@ -216,18 +216,29 @@ async fn start(hub: &Hub, n: usize, layout: Layout) -> Result<Fleet> {
     Ok(Fleet { _agents: agents })
 }
 
-fn on_time(seen: &HashMap<String, Vec<(f64, f64, u64)>>) -> (u64, u64) {
-    let (mut ok, mut expected) = (0u64, 0u64);
+/// Of the setpoints expected (every sequence number from the first seen to
+/// the last, per wheel): how many arrived on time, how many at all.
+fn on_time(seen: &HashMap<String, Vec<(f64, f64, u64)>>) -> Delivery {
+    let mut d = Delivery::default();
     for v in seen.values() {
         let (Some(first), Some(last)) = (v.iter().map(|e| e.2).min(), v.iter().map(|e| e.2).max())
         else {
             continue;
         };
-        expected += last - first + 1;
+        d.expected += last - first + 1;
+        d.arrived += v.len() as u64;
         let floor = v.iter().map(|e| e.0 - e.1).fold(f64::INFINITY, f64::min);
-        ok += v.iter().filter(|e| e.0 - e.1 - floor <= PERIOD_S).count() as u64;
+        d.on_time += v.iter().filter(|e| e.0 - e.1 - floor <= PERIOD_S).count() as u64;
     }
-    (ok, expected)
+    d
+}
+
+/// Setpoint counts over a measuring window.
+#[derive(Debug, Default, Clone, Copy, PartialEq, Eq)]
+struct Delivery {
+    expected: u64,
+    arrived: u64,
+    on_time: u64,
 }
 
 async fn measure(n: usize, window: Duration, layout: Layout) -> Result<Vec<Figure>> {
@@ -291,7 +302,8 @@ async fn measure(n: usize, window: Duration, layout: Layout) -> Result<Vec<Figur
     let machine = (machine_busy_jiffies() - busy0) / 100.0 / elapsed;
     drop(_sub);
     let rss = rss_mb("self");
-    let (ok, expected) = seen.lock().map(|m| on_time(&m)).unwrap_or((0, 0));
+    let d = seen.lock().map(|m| on_time(&m)).unwrap_or_default();
+    let (ok, expected) = (d.on_time, d.expected);
     drop(fleet);
     let agents = (5 * n) as f64;
     let frac = if expected > 0 {
@@ -317,6 +329,14 @@ async fn measure(n: usize, window: Duration, layout: Layout) -> Result<Vec<Figur
             "fleet",
             &format!("setpoints_{n}_robots{sfx}"),
             expected as f64,
+            "count",
+            Goal::None,
+        ),
+        // Late setpoints split: never seen (a sequence gap) vs. seen late.
+        Figure::new(
+            "fleet",
+            &format!("missing_{n}_robots{sfx}"),
+            (d.expected - d.arrived.min(d.expected)) as f64,
             "count",
             Goal::None,
         ),
@@ -434,4 +454,28 @@ async fn in_child(n: usize, layout: Layout, size: Size) -> Result<Vec<Figure>> {
         .lines()
         .map(|l| serde_json::from_str::<Figure>(l).context("reading a child's figure"))
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_gap_is_missing_and_a_late_arrival_is_not_on_time() {
+        // (arrival s, stamp s, seq): a constant 1 ms offset, seq 3 never
+        // arrives, seq 4 arrives 30 ms later than the floor.
+        let mut seen = HashMap::new();
+        seen.insert(
+            "w1".to_owned(),
+            vec![(0.001, 0.0, 1), (0.021, 0.02, 2), (0.091, 0.06, 4)],
+        );
+        assert_eq!(
+            on_time(&seen),
+            Delivery {
+                expected: 4,
+                arrived: 3,
+                on_time: 2
+            }
+        );
+    }
 }
