@@ -47,13 +47,12 @@ pub struct BodyAgentConfig {
     pub info_timeout: Duration,
     /// How long to look for another body of the same robot at start.
     pub duplicate_probe: Duration,
-    /// This process's instance id.
-    pub instance: InstanceId,
 }
 
 impl BodyAgentConfig {
     /// Defaults around `core`.
-    pub fn new(core: BodyConfig, instance: InstanceId) -> Self {
+    pub fn new(mut core: BodyConfig, instance: InstanceId) -> Self {
+        core.instance = instance;
         BodyAgentConfig {
             core,
             status_period: Duration::from_millis(100),
@@ -63,7 +62,6 @@ impl BodyAgentConfig {
             // 500 ms later (the join-time tail in newheel-bench).
             info_timeout: Duration::from_millis(100),
             duplicate_probe: Duration::from_millis(300),
-            instance,
         }
     }
 }
@@ -156,13 +154,8 @@ async fn other_bodies(session: &Session, cfg: &BodyAgentConfig) -> Result<Vec<In
     let mut found = Vec::new();
     while let Ok(r) = replies.recv_async().await {
         if let Ok(sample) = r.result()
-            && let Some(inst) = sample
-                .key_expr()
-                .as_str()
-                .rsplit('/')
-                .next()
-                .and_then(InstanceId::from_chunk)
-            && inst != cfg.instance
+            && let Some((_, inst)) = keys::parse_body_alive(sample.key_expr().as_str())
+            && inst != cfg.core.instance
         {
             found.push(inst);
         }
@@ -248,7 +241,7 @@ pub async fn run(
     let mut core = BodyCore::new(config.core.clone());
     let _token = session
         .liveliness()
-        .declare_token(keys::body_alive(&robot, config.instance))
+        .declare_token(keys::body_alive(&robot, config.core.instance))
         .await
         .map_err(anyhow::Error::from_boxed)
         .context("declaring the body token")?;
@@ -286,7 +279,7 @@ pub async fn run(
     // (the later start, see `random_instance`) yields, so exactly one body
     // drives the wheels and it is the one that was there first.
     let (dup_tx, mut dup_rx) = mpsc::channel::<InstanceId>(8);
-    let me = config.instance;
+    let me = config.core.instance;
     let _bodies = session
         .liveliness()
         .declare_subscriber(keys::body_alive_all(&robot))
@@ -295,12 +288,7 @@ pub async fn run(
         .history(true)
         .callback(move |sample| {
             if sample.kind() == SampleKind::Put
-                && let Some(inst) = sample
-                    .key_expr()
-                    .as_str()
-                    .rsplit('/')
-                    .next()
-                    .and_then(InstanceId::from_chunk)
+                && let Some((_, inst)) = keys::parse_body_alive(sample.key_expr().as_str())
                 && inst != me
             {
                 let _ = dup_tx.try_send(inst);
@@ -416,7 +404,7 @@ pub async fn run(
 
     tracing::info!(
         "body agent for robot {robot} running (instance {})",
-        config.instance
+        config.core.instance
     );
     let mut setpoints: HashMap<WheelId, Publisher<'static>> = HashMap::new();
     let mut actions: Vec<BodyAction> = Vec::new();
@@ -480,8 +468,8 @@ pub async fn run(
                 }
             }
             Some(other) = dup_rx.recv() => {
-                if other < config.instance {
-                    bail!("robot {robot} already has a body agent (instance {other}, started earlier); this one (instance {}) refuses to run", config.instance);
+                if other < config.core.instance {
+                    bail!("robot {robot} already has a body agent (instance {other}, started earlier); this one (instance {}) refuses to run", config.core.instance);
                 }
                 tracing::warn!("robot {robot}: another body agent (instance {other}) appeared; it will yield");
             }

@@ -7,6 +7,9 @@ use clap::Parser;
 use newheel_edge::description::RobotDescription;
 use newheel_edge::net::ZenohArgs;
 use newheel_schemas::RobotId;
+use newheel_schemas::bounds::{
+    DEFAULT_SETPOINT_LIFETIME_S, MAX_RATE_RADPS, Range, SETPOINT_LIFETIME_S, SPEED_LIMIT_MPS,
+};
 
 use crate::agent::BodyAgentConfig;
 use crate::core::BodyConfig;
@@ -29,25 +32,29 @@ pub struct Args {
     /// inertia, centre of mass); wheels always come from the network.
     #[arg(long, value_name = "FILE.toml")]
     pub description: Option<PathBuf>,
-    /// Control rate, Hz.
+    /// Control rate, Hz (1 to 1000).
     #[arg(long, default_value_t = 50.0)]
     pub rate: f64,
     /// A wheel whose state is silent for this many of its periods is
-    /// treated as lost.
+    /// treated as lost (1 to 100).
     #[arg(long, default_value_t = 3.0)]
     pub watchdog_periods: f64,
-    /// Lifetime of each setpoint, s: a wheel whose setpoints stop for this
-    /// long stops driving and holds its steering.
-    #[arg(long, default_value_t = 0.25)]
+    /// Lifetime of each setpoint, s (0.01 to 1): a wheel whose setpoints
+    /// stop for this long stops driving and holds its steering. A wheel
+    /// grants no more than its own --max-setpoint-lifetime.
+    #[arg(long, value_name = "S", default_value_t = DEFAULT_SETPOINT_LIFETIME_S)]
     pub setpoint_lifetime: f64,
-    /// A teleop twist on cmd_vel older than this stops the robot, s.
-    #[arg(long, default_value_t = 0.5)]
+    /// A teleop twist on cmd_vel older than this stops the robot, s
+    /// (0.01 to 60).
+    #[arg(long, value_name = "S", default_value_t = 0.5)]
     pub cmd_vel_timeout: f64,
-    /// Go-to planner: largest speed, m/s.
-    #[arg(long, default_value_t = 0.5)]
+    /// The body's speed limit, m/s, for every motion (goto, drive,
+    /// cmd_vel) in every mode, measured at the wheels' centroid; faster
+    /// requests are scaled down, keeping their centre of rotation.
+    #[arg(long, value_name = "M/S", default_value_t = 0.5)]
     pub max_speed: f64,
-    /// Go-to planner: largest yaw rate, rad/s.
-    #[arg(long, default_value_t = 0.8)]
+    /// The body's yaw-rate limit, rad/s, likewise.
+    #[arg(long, value_name = "RAD/S", default_value_t = 0.8)]
     pub max_yaw_rate: f64,
     /// Eject a wheel as soon as the failure strategy calls it a liability
     /// (more drag than the other wheels can carry, or no feasible motion
@@ -67,18 +74,15 @@ pub struct Args {
 impl Args {
     /// The agent configuration, checked.
     pub fn to_config(&self) -> Result<BodyAgentConfig> {
-        for (name, v) in [
-            ("--rate", self.rate),
-            ("--watchdog-periods", self.watchdog_periods),
-            ("--setpoint-lifetime", self.setpoint_lifetime),
-            ("--cmd-vel-timeout", self.cmd_vel_timeout),
-            ("--max-speed", self.max_speed),
-            ("--max-yaw-rate", self.max_yaw_rate),
+        for (name, v, range, unit) in [
+            ("--rate", self.rate, Range::new(1.0, 1000.0), "Hz"),
+            ("--watchdog-periods", self.watchdog_periods, Range::new(1.0, 100.0), ""),
+            ("--setpoint-lifetime", self.setpoint_lifetime, SETPOINT_LIFETIME_S, "s"),
+            ("--cmd-vel-timeout", self.cmd_vel_timeout, Range::new(0.01, 60.0), "s"),
+            ("--max-speed", self.max_speed, SPEED_LIMIT_MPS, "m/s"),
+            ("--max-yaw-rate", self.max_yaw_rate, Range::new(0.01, MAX_RATE_RADPS), "rad/s"),
         ] {
-            anyhow::ensure!(
-                v.is_finite() && v > 0.0,
-                "{name} must be a positive number, got {v}"
-            );
+            range.check(name, v, unit)?;
         }
         let mut core = BodyConfig::new(self.robot.clone());
         core.tick_period = 1.0 / self.rate;
@@ -100,5 +104,25 @@ impl Args {
             core,
             newheel_edge::net::random_instance(),
         ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Regression (lifetime bound): `body-agent --setpoint-lifetime 3600`
+    /// was accepted, and after a `kill -9` of the body every wheel drove on.
+    #[test]
+    fn lifetime_bound_setpoint_lifetime_outside_its_range_is_refused() {
+        for v in ["3600", "0", "1.5", "nan"] {
+            let args = Args::try_parse_from(["body-agent", "--robot", "r1", "--setpoint-lifetime", v])
+                .unwrap();
+            let e = args.to_config().unwrap_err().to_string();
+            assert!(e.contains("--setpoint-lifetime"), "{v}: {e}");
+        }
+        let ok = Args::try_parse_from(["body-agent", "--robot", "r1", "--setpoint-lifetime", "1"])
+            .unwrap();
+        assert_eq!(ok.to_config().unwrap().core.setpoint_lifetime, 1.0);
     }
 }

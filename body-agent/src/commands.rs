@@ -1,36 +1,32 @@
 //! Operator commands (`newheel/<robot>/cmd`). Every command is validated
 //! in full before anything changes: a refused command changes nothing.
 
+use newheel_edge::geom::wrap_angle;
 use newheel_edge::strategy::solve_mode;
+use newheel_schemas::bounds::Sig;
 use newheel_schemas::{
-    Command, CommandReply, DriveCommand, ErrorCode, FailureFlags, FailureKind, Pose2, WheelId,
+    Command, CommandReply, DriveCommand, ErrorCode, FailureFlags, FailureKind, Pose2, Validate,
+    WheelId,
 };
 
-use crate::core::{BodyAction, BodyCore, Motion};
+use crate::core::{BodyAction, BodyCore, Motion, RefusalKind};
 
-/// Largest goal coordinate accepted, m.
-pub const MAX_GOAL_M: f64 = 1e4;
-/// Longest drive duration accepted, s.
-pub const MAX_DURATION_S: f64 = 86_400.0;
 
 impl BodyCore {
     /// Checks a drive or cmd_vel twist: finite and within the configured
     /// speed and yaw-rate bounds.
     pub fn check_drive(&self, d: &DriveCommand) -> Result<(), CommandReply> {
+        d.validate()
+            .map_err(|e| CommandReply::error(ErrorCode::OutOfRange, e.to_string()))?;
         let t = d.twist();
-        if !t.is_finite() {
-            return Err(CommandReply::error(
-                ErrorCode::OutOfRange,
-                "twist components must be finite numbers",
-            ));
-        }
         let v = t.vx.hypot(t.vy);
         if v > self.cfg.max_speed {
             return Err(CommandReply::error(
                 ErrorCode::OutOfRange,
                 format!(
-                    "speed {v:.3} m/s is over the limit of {} m/s",
-                    self.cfg.max_speed
+                    "speed {} m/s is over the limit of {} m/s",
+                    Sig(v),
+                    Sig(self.cfg.max_speed)
                 ),
             ));
         }
@@ -38,17 +34,10 @@ impl BodyCore {
             return Err(CommandReply::error(
                 ErrorCode::OutOfRange,
                 format!(
-                    "yaw rate {:.3} rad/s is over the limit of {} rad/s",
-                    t.wz, self.cfg.max_yaw_rate
+                    "yaw rate {} rad/s is over the limit of {} rad/s",
+                    Sig(t.wz),
+                    Sig(self.cfg.max_yaw_rate)
                 ),
-            ));
-        }
-        if let Some(s) = d.duration
-            && !(s.is_finite() && s > 0.0 && s <= MAX_DURATION_S)
-        {
-            return Err(CommandReply::error(
-                ErrorCode::OutOfRange,
-                format!("duration must be in (0, {MAX_DURATION_S}] s, got {s}"),
             ));
         }
         Ok(())
@@ -112,11 +101,20 @@ impl BodyCore {
     /// success the effect reaches the wheels at once (an extra tick).
     pub fn command(&mut self, now: f64, cmd: Command, out: &mut Vec<BodyAction>) -> CommandReply {
         self.now = now;
-        let reply = match self.apply(now, cmd, out) {
-            Ok(r) | Err(r) => r,
+        // The decoder checks ranges already; in-process callers (the
+        // simulator's fast mode) get the same checks here.
+        let reply = match cmd.validate() {
+            Err(e) => CommandReply::error(ErrorCode::OutOfRange, e.to_string()),
+            Ok(()) => match self.apply(now, cmd, out) {
+                Ok(r) | Err(r) => r,
+            },
         };
-        if matches!(reply, CommandReply::Ack { .. }) {
-            self.tick_now(now, out);
+        match &reply {
+            CommandReply::Ack { .. } => self.tick_now(now, out),
+            CommandReply::Error { .. } => {
+                let c = RefusalKind::Command.counter(&mut self.refused);
+                *c = c.saturating_add(1);
+            }
         }
         reply
     }
@@ -149,17 +147,12 @@ impl BodyCore {
                 )))
             }
             Command::Goto(g) => {
+                // In range (checked above); the heading is wrapped.
                 let pose = Pose2 {
                     x: g.x,
                     y: g.y,
-                    theta: g.theta,
+                    theta: wrap_angle(g.theta),
                 };
-                if !pose.is_finite() || g.x.abs() > MAX_GOAL_M || g.y.abs() > MAX_GOAL_M {
-                    return Err(CommandReply::error(
-                        ErrorCode::OutOfRange,
-                        format!("goal must be finite with |x|, |y| ≤ {MAX_GOAL_M} m"),
-                    ));
-                }
                 self.mobile()?;
                 self.goal = Some(pose);
                 self.goal_reached = false;
@@ -168,9 +161,9 @@ impl BodyCore {
                 self.planner.set_last(self.last_cmd);
                 Ok(CommandReply::ack(format!(
                     "going to ({:.3}, {:.3}, {:.3}); {}",
-                    g.x,
-                    g.y,
-                    g.theta,
+                    pose.x,
+                    pose.y,
+                    pose.theta,
                     self.mode_detail()
                 )))
             }
@@ -182,14 +175,6 @@ impl BodyCore {
                 Ok(CommandReply::ack("stopping"))
             }
             Command::Mode(m) => {
-                if let Some(p) = m.icr
-                    && !p.is_finite()
-                {
-                    return Err(CommandReply::error(
-                        ErrorCode::OutOfRange,
-                        "icr must be finite",
-                    ));
-                }
                 if let Some(model) = self.model() {
                     solve_mode(model, m.mode, m.icr, self.cfg.terrain)
                         .map_err(|e| CommandReply::error(ErrorCode::Infeasible, e.to_string()))?;
@@ -260,12 +245,10 @@ impl BodyCore {
                 )))
             }
             Command::SetPose(p) => {
-                if !p.is_finite() || p.x.abs() > MAX_GOAL_M || p.y.abs() > MAX_GOAL_M {
-                    return Err(CommandReply::error(
-                        ErrorCode::OutOfRange,
-                        "pose must be finite and within range",
-                    ));
-                }
+                let p = Pose2 {
+                    theta: wrap_angle(p.theta),
+                    ..p
+                };
                 self.set_pose(p);
                 self.planner.reset();
                 Ok(CommandReply::ack(format!(

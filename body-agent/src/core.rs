@@ -10,15 +10,19 @@
 
 use std::collections::VecDeque;
 
+use newheel_edge::refusals::RefusalLog;
+use newheel_schemas::Refusals;
+use newheel_schemas::bounds::{MAX_SEQ_JUMP, SETPOINT_LIFETIME_S};
+
 use newheel_edge::detect::{BodyDetection, BodyDetectorConfig, BodyDetectors, Observation};
 use newheel_edge::kinematics::{Odometry, WheelMeasurement, wheel_feedforward};
 use newheel_edge::model::{BodyParams, RobotModel};
-use newheel_edge::planner::{Planner, PlannerConfig, rate_limit};
+use newheel_edge::planner::{Planner, PlannerConfig, limit_speed, rate_limit};
 use newheel_edge::strategy::{ModeSolution, TerrainParams, solve_mode};
 use newheel_edge::tick::ControlCore;
 use newheel_schemas::{
-    DriveCommand, FailureKind, Fault, FaultDetection, InstanceId, ModeRequest, MotionMode, Pose2,
-    RobotId, Twist2, Vec2, WheelId, WheelInfo, WheelSetpoint, WheelState,
+    CommandReply, DriveCommand, FailureKind, Fault, FaultDetection, InstanceId, ModeRequest,
+    MotionMode, Pose2, RobotId, Twist2, Vec2, WheelId, WheelInfo, WheelSetpoint, WheelState,
 };
 
 use crate::detection::DetectionRecord;
@@ -38,11 +42,16 @@ pub const EXTRA_TICK_MIN_INTERVAL_S: f64 = 0.002;
 pub struct BodyConfig {
     /// The robot.
     pub robot: RobotId,
+    /// This body agent's process: it goes into every setpoint, and wheels
+    /// follow only the body whose token they see.
+    pub instance: InstanceId,
     /// Control period, s (50 Hz).
     pub tick_period: f64,
     /// A wheel whose state is older than this many of its periods is lost.
     pub watchdog_periods: f64,
-    /// Lifetime stamped on every setpoint, s.
+    /// Lifetime stamped on every setpoint, s, within
+    /// [`SETPOINT_LIFETIME_S`] (the wheel grants no more than its own
+    /// maximum either).
     pub setpoint_lifetime: f64,
     /// A `cmd_vel` twist older than this stops the robot, s.
     pub cmd_vel_timeout: f64,
@@ -50,9 +59,12 @@ pub struct BodyConfig {
     pub max_accel: f64,
     /// Body yaw acceleration limit for teleop and drive commands, rad/s².
     pub max_yaw_accel: f64,
-    /// Largest accepted commanded speed, m/s.
+    /// Largest accepted commanded speed, m/s: a drive or `cmd_vel` over it
+    /// is refused. What the robot then does is further limited to the
+    /// planner's `max_speed`, the body's speed limit in every mode.
     pub max_speed: f64,
-    /// Largest accepted commanded yaw rate, rad/s.
+    /// Largest accepted commanded yaw rate, rad/s (likewise limited to the
+    /// planner's `max_yaw_rate`).
     pub max_yaw_rate: f64,
     /// Go-to planner tuning.
     pub planner: PlannerConfig,
@@ -73,6 +85,7 @@ impl BodyConfig {
     pub fn new(robot: RobotId) -> Self {
         BodyConfig {
             robot,
+            instance: InstanceId(1),
             tick_period: 0.02,
             watchdog_periods: 3.0,
             setpoint_lifetime: 0.25,
@@ -154,6 +167,41 @@ pub enum BodyAction {
     Warn(String),
 }
 
+/// What kind of network input was refused ([`Refusals`] counts each).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RefusalKind {
+    /// A wheel state.
+    State,
+    /// A `cmd_vel` twist.
+    CmdVel,
+    /// A command.
+    Command,
+    /// A wheel token or announcement.
+    Announcement,
+}
+
+impl RefusalKind {
+    /// Its plural, for log lines.
+    pub fn what(self) -> &'static str {
+        match self {
+            RefusalKind::State => "wheel states",
+            RefusalKind::CmdVel => "cmd_vel twists",
+            RefusalKind::Command => "commands",
+            RefusalKind::Announcement => "wheel announcements",
+        }
+    }
+
+    /// Its counter in `r`.
+    pub fn counter(self, r: &mut Refusals) -> &mut u64 {
+        match self {
+            RefusalKind::State => &mut r.states,
+            RefusalKind::CmdVel => &mut r.cmd_vel,
+            RefusalKind::Command => &mut r.commands,
+            RefusalKind::Announcement => &mut r.announcements,
+        }
+    }
+}
+
 /// What the robot is doing.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) enum Motion {
@@ -196,6 +244,10 @@ pub struct BodyCore {
     pub(crate) observations: Vec<Observation>,
     pub(crate) fired: Vec<BodyDetection>,
     pub(crate) detections: VecDeque<DetectionRecord>,
+    /// What was refused from the network, by kind.
+    pub(crate) refused: Refusals,
+    /// Rate-limits the log lines of refusals.
+    pub(crate) refusal_log: RefusalLog,
 }
 
 impl BodyCore {
@@ -227,7 +279,28 @@ impl BodyCore {
             observations: Vec::new(),
             fired: Vec::new(),
             detections: VecDeque::new(),
+            refused: Refusals::default(),
+            refusal_log: RefusalLog::new(),
         }
+    }
+
+    /// Notes a refusal and warns, rate-limited.
+    pub(crate) fn refuse(
+        &mut self,
+        kind: RefusalKind,
+        why: impl std::fmt::Display,
+        out: &mut Vec<BodyAction>,
+    ) {
+        let counter = kind.counter(&mut self.refused);
+        *counter = counter.saturating_add(1);
+        if let Some(line) = self.refusal_log.note(self.now, kind.what(), why) {
+            out.push(BodyAction::Warn(line));
+        }
+    }
+
+    /// What was refused from the network so far.
+    pub fn refused(&self) -> Refusals {
+        self.refused
     }
 
     /// The configuration.
@@ -338,10 +411,8 @@ impl BodyCore {
                             self.tick(now, out);
                         }
                     }
-                } else {
-                    out.push(BodyAction::Warn(
-                        "cmd_vel refused: out of range or not finite".to_owned(),
-                    ));
+                } else if let Err(CommandReply::Error { reason, .. }) = self.check_drive(&d) {
+                    self.refuse(RefusalKind::CmdVel, reason, out);
                 }
             }
             BodyEvent::Tick => self.tick(now, out),
@@ -377,8 +448,14 @@ impl BodyCore {
             }
             Err(Refusal::Stale) => {}
             Err(r) => {
-                out.push(BodyAction::Warn(format!("{id}: announcement refused: {r}")));
-                self.log_fault(Some(id), None, format!("announcement refused: {r}"));
+                let first = !self
+                    .faults
+                    .iter()
+                    .any(|f| f.wheel.as_ref() == Some(&id) && f.message.starts_with("announcement refused"));
+                if first {
+                    self.log_fault(Some(id.clone()), None, format!("announcement refused: {r}"));
+                }
+                self.refuse(RefusalKind::Announcement, format_args!("{id}: {r}"), out);
             }
         }
     }
@@ -389,12 +466,36 @@ impl BodyCore {
             return;
         };
         if state.instance != e.info.instance {
-            return; // a refused duplicate, or a previous process
+            // A refused duplicate, or a previous process: counted, not
+            // logged (the refused announcement was).
+            self.refused.states = self.refused.states.saturating_add(1);
+            return;
         }
-        if e.state
-            .is_some_and(|s| s.seq >= state.seq && s.stamp >= state.stamp)
-        {
-            return; // reordered or repeated
+        // Fix (forged-state lock-out): states were ordered by seq and
+        // stamp, so three forged states with seq 2^63 and stamp 1e300 made
+        // the body drop every later real state for good. Order is by seq
+        // alone, a jump far ahead is refused without moving the order, and
+        // once the newest accepted state is older than the watchdog's
+        // limit any valid state starts a new stream.
+        let expired = now - e.heard_at > self.cfg.watchdog_periods * e.state_period();
+        if let Some(last) = e.state.filter(|_| !expired) {
+            let why = if state.seq <= last.seq {
+                Some(format!(
+                    "{wheel}: seq {} is not after {} (reordered, repeated or forged)",
+                    state.seq, last.seq
+                ))
+            } else if state.seq - last.seq > MAX_SEQ_JUMP {
+                Some(format!(
+                    "{wheel}: seq {} jumps more than {MAX_SEQ_JUMP} past {} (forged or corrupt)",
+                    state.seq, last.seq
+                ))
+            } else {
+                None
+            };
+            if let Some(why) = why {
+                self.refuse(RefusalKind::State, why, out);
+                return;
+            }
         }
         let fetch = state.info_rev != e.info.rev;
         let flags_changed = state.failures != e.info.failures;
@@ -546,7 +647,26 @@ impl BodyCore {
         }
     }
 
+    /// The twist to realise this tick, within the body's speed limit.
     fn wanted_twist(&mut self, now: f64, dt: f64) -> Twist2 {
+        let Some(control) = self.control.as_ref() else {
+            return Twist2::ZERO;
+        };
+        let centroid = control.model().centroid();
+        let wanted = self.motion_twist(now, dt);
+        // Fix (far ICR twice the speed limit): with an ICR of 1e300 (now
+        // refused beyond 1e4 m) the projected twist moved the robot at the
+        // wheels' own limit, twice the body's. The body's limit now holds
+        // after projection, whatever the mode and the centre.
+        limit_speed(
+            wanted,
+            centroid,
+            self.cfg.planner.max_speed,
+            self.cfg.planner.max_yaw_rate,
+        )
+    }
+
+    fn motion_twist(&mut self, now: f64, dt: f64) -> Twist2 {
         let Some(sol) = self.control.as_ref().map(ControlCore::solution) else {
             return Twist2::ZERO;
         };
@@ -607,7 +727,10 @@ impl BodyCore {
         self.watchdog(now, out);
         let wanted = self.wanted_twist(now, dt);
         self.observe();
-        let lifetime = self.cfg.setpoint_lifetime;
+        let lifetime = self
+            .cfg
+            .setpoint_lifetime
+            .clamp(SETPOINT_LIFETIME_S.min, SETPOINT_LIFETIME_S.max);
         let Some(control) = self.control.as_mut() else {
             self.last_cmd = Twist2::ZERO;
             return;
@@ -654,6 +777,7 @@ impl BodyCore {
             .entries()
             .map(|e| (e.info.id.clone(), e.info.instance))
             .collect();
+        let body = self.cfg.instance;
         let targets: Vec<(WheelId, WheelSetpoint)> = result
             .model
             .wheels()
@@ -666,6 +790,7 @@ impl BodyCore {
                     w.id.clone(),
                     WheelSetpoint {
                         instance: instances.get(&w.id).copied().unwrap_or(InstanceId(0)),
+                        body,
                         seq,
                         stamp: now,
                         heading: t.heading,

@@ -65,6 +65,8 @@ impl BodyCore {
             }),
             ejected,
             faults: self.faults.iter().cloned().collect(),
+            instance: self.cfg.instance,
+            refused: self.refused,
         }
     }
 }

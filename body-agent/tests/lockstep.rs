@@ -98,9 +98,12 @@ impl World {
 
     fn route_wheel(&mut self, i: usize, acts: Vec<WheelAction>) {
         let t = self.t;
+        let mut joined = false;
         for a in acts {
             match a {
+                WheelAction::Warn(_) => {}
                 WheelAction::Join { info, .. } => {
+                    joined = true;
                     self.body.handle(
                         t,
                         BodyEvent::WheelAlive {
@@ -135,6 +138,14 @@ impl World {
                 }
                 WheelAction::UpdateInfo(_) => {}
             }
+        }
+        if joined {
+            let body = self.body.config().instance;
+            let mut acts = Vec::new();
+            self.modules[i]
+                .core
+                .handle(t, WheelEvent::BodyAlive(body), &mut acts);
+            self.route_wheel(i, acts);
         }
         self.route_body();
     }
@@ -561,7 +572,10 @@ fn more_out_of_range_inputs_are_refused_and_change_nothing() {
         matches!(&r, CommandReply::Error { reason, .. } if reason.contains("w1")),
         "{r:?}"
     );
-    // Bad cmd_vel twists: each logs a refusal, none replaces the twist.
+    // Bad cmd_vel twists: each is counted, the first logged (the rest
+    // within the second are rate-limited), none replaces the twist.
+    let refused_before = w.body.refused().cmd_vel;
+    let mut warned = 0;
     for bad in [
         d(f64::NAN, 0.0, 0.0, None),
         d(f64::INFINITY, 0.0, 0.0, None),
@@ -570,12 +584,13 @@ fn more_out_of_range_inputs_are_refused_and_change_nothing() {
     ] {
         let mut out = Vec::new();
         w.body.handle(w.t, BodyEvent::CmdVel(bad), &mut out);
-        assert!(
-            out.iter()
-                .any(|a| matches!(a, BodyAction::Warn(m) if m.contains("cmd_vel refused"))),
-            "{bad:?} -> {out:?}"
-        );
+        warned += out
+            .iter()
+            .filter(|a| matches!(a, BodyAction::Warn(m) if m.contains("refused cmd_vel twists")))
+            .count();
     }
+    assert_eq!(warned, 1, "one line, then rate-limited");
+    assert_eq!(w.body.refused().cmd_vel, refused_before + 4);
     w.run_for(0.2);
     let after = w.body.status(w.t);
     assert_eq!(after.mode, before.mode);

@@ -22,6 +22,7 @@
 //!   forward-kinematics residual (drive) and heading tracking (steering),
 //!   threshold + persistence.
 //! - [`planner`] — the reactive go-to-pose planner (IV-C).
+//! - [`refusals`] — rate-limited reporting of refused network input.
 //! - [`tick`] — one control tick (mode projection → IK → FK) as the agents
 //!   run it.
 //! - [`urdf`] — URDF export and import of a robot model (urdf-rs).
@@ -46,6 +47,7 @@ pub mod net;
 pub mod planner;
 pub mod plot;
 pub mod record;
+pub mod refusals;
 pub mod strategy;
 pub mod tick;
 pub mod trace;

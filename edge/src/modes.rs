@@ -171,6 +171,33 @@ impl FeasibleSet {
         }
     }
 
+    /// How many of the feasible degrees of freedom the actuators can
+    /// drive: the rank of the actuator rows (each a linear map from the
+    /// unscaled twist to one wheel velocity component) on the feasible
+    /// set. Below [`FeasibleSet::dof`] some feasible motion moves no
+    /// actuated wheel: one steerable wheel alone cannot turn the body
+    /// about itself, so it cannot do omni.
+    pub fn actuated_dof(&self, rows: &[Vector3<f64>]) -> u8 {
+        let mut gram = Matrix3::zeros();
+        for r in rows {
+            let mut u = *r;
+            u.z /= self.scale;
+            let v = self.projector * u;
+            let n = v.norm();
+            if n > 0.0 {
+                let v = v / n;
+                gram += v * v.transpose();
+            }
+        }
+        let eig = SymmetricEigen::new(gram);
+        let top = eig.eigenvalues.iter().cloned().fold(0.0, f64::max);
+        if top <= 0.0 {
+            return 0;
+        }
+        let rank = eig.eigenvalues.iter().filter(|&&e| e > 1e-6 * top).count() as u8;
+        rank.min(self.dof)
+    }
+
     /// The largest constraint violation of `twist`, m/s.
     pub fn max_violation(&self, twist: Twist2) -> f64 {
         self.constraints
@@ -316,6 +343,24 @@ mod tests {
             wz: 1.0,
         });
         assert!(p.vx.abs() + p.vy.abs() + p.wz.abs() < 1e-9);
+    }
+
+    #[test]
+    fn one_steerable_wheel_drives_two_of_three_dof() {
+        let f = FeasibleSet::omni(0.4);
+        // One steerable wheel at (0.3, 0): its contact velocity.
+        let (px, py) = (0.3, 0.0);
+        let rows = [Vector3::new(1.0, 0.0, -py), Vector3::new(0.0, 1.0, px)];
+        assert_eq!(f.actuated_dof(&rows), 2);
+        // A second one elsewhere drives all three.
+        let more = [
+            rows[0],
+            rows[1],
+            Vector3::new(1.0, 0.0, 0.3),
+            Vector3::new(0.0, 1.0, -0.3),
+        ];
+        assert_eq!(f.actuated_dof(&more), 3);
+        assert_eq!(f.actuated_dof(&[]), 0);
     }
 
     #[test]

@@ -395,6 +395,35 @@ pub fn rate_limit(
     }
 }
 
+/// Scales `twist` (about the origin) by one factor so that body point
+/// `point` moves at most `max_speed` m/s and the yaw rate is at most
+/// `max_yaw_rate` rad/s. One factor keeps the centre of rotation, so a
+/// feasible twist stays feasible. The body's speed limit, applied after
+/// mode projection in every mode.
+pub fn limit_speed(
+    twist: Twist2,
+    point: nalgebra::Vector2<f64>,
+    max_speed: f64,
+    max_yaw_rate: f64,
+) -> Twist2 {
+    let v = crate::geom::point_velocity(twist, point).norm();
+    let mut s: f64 = 1.0;
+    if v > max_speed {
+        s = s.min(max_speed / v);
+    }
+    if twist.wz.abs() > max_yaw_rate {
+        s = s.min(max_yaw_rate / twist.wz.abs());
+    }
+    if !(s.is_finite() && s >= 0.0) {
+        return Twist2::ZERO;
+    }
+    Twist2 {
+        vx: twist.vx * s,
+        vy: twist.vy * s,
+        wz: twist.wz * s,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -7,6 +7,8 @@
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
+use crate::bounds::{RangeError, Validate};
+
 /// Largest payload any newheel decoder accepts, bytes. The biggest message,
 /// a 64-wheel status with a full fault log, is well under this.
 pub const MAX_PAYLOAD_BYTES: usize = 64 * 1024;
@@ -42,6 +44,9 @@ pub enum CodecError {
         /// How many bytes were left.
         extra: usize,
     },
+    /// It decoded, but a field is out of range ([`crate::bounds`]).
+    #[error(transparent)]
+    Range(#[from] RangeError),
 }
 
 /// Encodes `value` in `format`.
@@ -52,23 +57,27 @@ pub fn encode<T: Serialize>(value: &T, format: WireFormat) -> Result<Vec<u8>, Co
     })
 }
 
-/// Decodes `bytes` as `format`, refusing oversized payloads and trailing
-/// bytes.
-pub fn decode<T: DeserializeOwned>(bytes: &[u8], format: WireFormat) -> Result<T, CodecError> {
+/// Decodes `bytes` as `format`, refusing oversized payloads, trailing
+/// bytes and values out of range: what decodes is also valid.
+pub fn decode<T: DeserializeOwned + Validate>(
+    bytes: &[u8],
+    format: WireFormat,
+) -> Result<T, CodecError> {
     if bytes.len() > MAX_PAYLOAD_BYTES {
         return Err(CodecError::TooLarge { len: bytes.len() });
     }
-    match format {
+    let value: T = match format {
         WireFormat::Postcard => {
             let (value, rest) = postcard::take_from_bytes(bytes)?;
-            if rest.is_empty() {
-                Ok(value)
-            } else {
-                Err(CodecError::Trailing { extra: rest.len() })
+            if !rest.is_empty() {
+                return Err(CodecError::Trailing { extra: rest.len() });
             }
+            value
         }
-        WireFormat::Json => Ok(serde_json::from_slice(bytes)?),
-    }
+        WireFormat::Json => serde_json::from_slice(bytes)?,
+    };
+    value.validate()?;
+    Ok(value)
 }
 
 #[cfg(test)]
@@ -144,7 +153,11 @@ mod regression_skip_serializing_if_breaks_postcard {
     use crate::status::{Fault, RobotStatus};
     use crate::{MotionMode, Pose2, Twist2, Vec2};
 
-    fn round_trip<T: Serialize + serde::de::DeserializeOwned + PartialEq + std::fmt::Debug>(v: T) {
+    fn round_trip<
+        T: Serialize + serde::de::DeserializeOwned + Validate + PartialEq + std::fmt::Debug,
+    >(
+        v: T,
+    ) {
         for f in [WireFormat::Postcard, WireFormat::Json] {
             let bytes = encode(&v, f).unwrap();
             assert_eq!(decode::<T>(&bytes, f).unwrap(), v, "{f:?}");
@@ -189,6 +202,8 @@ mod regression_skip_serializing_if_breaks_postcard {
                 message: "x".into(),
                 detection: None,
             }],
+            instance: crate::InstanceId(9),
+            refused: crate::Refusals::default(),
         };
         round_trip(status);
     }

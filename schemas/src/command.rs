@@ -7,6 +7,10 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::bounds::{
+    self, MAX_DURATION_S, MAX_GOAL_M, MAX_ICR_M, MAX_RATE_RADPS, MAX_SPEED_MPS, RangeError,
+    Validate,
+};
 use crate::geometry::{Twist2, Vec2};
 use crate::ids::WheelId;
 use crate::wheel::FailureKind;
@@ -236,5 +240,56 @@ impl CommandReply {
         CommandReply::Ack {
             detail: detail.into(),
         }
+    }
+}
+
+impl Validate for DriveCommand {
+    fn validate(&self) -> Result<(), RangeError> {
+        bounds::magnitude("drive.vx", self.vx, MAX_SPEED_MPS, "m/s")?;
+        bounds::magnitude("drive.vy", self.vy, MAX_SPEED_MPS, "m/s")?;
+        bounds::magnitude("drive.wz", self.wz, MAX_RATE_RADPS, "rad/s")?;
+        if let Some(d) = self.duration {
+            bounds::positive("drive.duration", d, MAX_DURATION_S, "s")?;
+        }
+        Ok(())
+    }
+}
+
+impl Validate for GotoCommand {
+    fn validate(&self) -> Result<(), RangeError> {
+        bounds::magnitude("goto.x", self.x, MAX_GOAL_M, "m")?;
+        bounds::magnitude("goto.y", self.y, MAX_GOAL_M, "m")?;
+        bounds::angle("goto.theta", self.theta)
+    }
+}
+
+impl Validate for ModeCommand {
+    fn validate(&self) -> Result<(), RangeError> {
+        match self.icr {
+            Some(p) => p.check("mode.icr", MAX_ICR_M),
+            None => Ok(()),
+        }
+    }
+}
+
+impl Validate for Command {
+    fn validate(&self) -> Result<(), RangeError> {
+        match self {
+            Command::Drive(d) => d.validate(),
+            Command::Goto(g) => g.validate(),
+            Command::Mode(m) => m.validate(),
+            Command::SetPose(p) => {
+                bounds::magnitude("set_pose.x", p.x, MAX_GOAL_M, "m")?;
+                bounds::magnitude("set_pose.y", p.y, MAX_GOAL_M, "m")?;
+                bounds::angle("set_pose.theta", p.theta)
+            }
+            Command::Stop | Command::Fail(_) | Command::Repair(_) | Command::Eject(_) => Ok(()),
+        }
+    }
+}
+
+impl Validate for CommandReply {
+    fn validate(&self) -> Result<(), RangeError> {
+        Ok(())
     }
 }

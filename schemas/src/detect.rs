@@ -156,6 +156,32 @@ pub struct FaultDetection {
     pub action: Adaptation,
 }
 
+impl Detection {
+    /// Checks the numbers under `prefix`: finite, the time a clock reading.
+    ///
+    /// # Errors
+    ///
+    /// The first number that is not.
+    pub fn check(&self, prefix: &str) -> Result<(), crate::bounds::RangeError> {
+        self.evidence.check(prefix)?;
+        crate::bounds::time(&crate::bounds::path(prefix, "t_s"), self.t_s)
+    }
+}
+
+impl Evidence {
+    /// Checks the numbers under `prefix`: finite.
+    ///
+    /// # Errors
+    ///
+    /// The first number that is not.
+    pub fn check(&self, prefix: &str) -> Result<(), crate::bounds::RangeError> {
+        use crate::bounds::{finite, path, time};
+        finite(&path(prefix, "value"), self.value)?;
+        finite(&path(prefix, "threshold"), self.threshold)?;
+        time(&path(prefix, "persisted_s"), self.persisted_s)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -3,6 +3,11 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::bounds::{
+    self, MAX_ANGLE_RAD, MAX_MOUNT_M, MAX_POSITION_M, MAX_RATE_RADPS, MAX_SPEED_MPS, RangeError,
+    Validate, path,
+};
+
 /// A point or vector in a plane, metres (or metres per second where the
 /// field says so).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
@@ -89,5 +94,71 @@ impl Mount {
             x: self.x,
             y: self.y,
         }
+    }
+}
+
+impl Pose2 {
+    /// Checks a reported pose under `prefix`: |x|, |y| ≤
+    /// [`MAX_POSITION_M`], |θ| ≤ [`MAX_ANGLE_RAD`].
+    ///
+    /// # Errors
+    ///
+    /// The first field out of range.
+    pub fn check(&self, prefix: &str) -> Result<(), RangeError> {
+        bounds::magnitude(&path(prefix, "x"), self.x, MAX_POSITION_M, "m")?;
+        bounds::magnitude(&path(prefix, "y"), self.y, MAX_POSITION_M, "m")?;
+        bounds::magnitude(&path(prefix, "theta"), self.theta, MAX_ANGLE_RAD, "rad")
+    }
+}
+
+impl Validate for Pose2 {
+    fn validate(&self) -> Result<(), RangeError> {
+        self.check("pose")
+    }
+}
+
+impl Twist2 {
+    /// Checks a twist under `prefix`: |vx|, |vy| ≤ [`MAX_SPEED_MPS`],
+    /// |wz| ≤ [`MAX_RATE_RADPS`].
+    ///
+    /// # Errors
+    ///
+    /// The first field out of range.
+    pub fn check(&self, prefix: &str) -> Result<(), RangeError> {
+        bounds::magnitude(&path(prefix, "vx"), self.vx, MAX_SPEED_MPS, "m/s")?;
+        bounds::magnitude(&path(prefix, "vy"), self.vy, MAX_SPEED_MPS, "m/s")?;
+        bounds::magnitude(&path(prefix, "wz"), self.wz, MAX_RATE_RADPS, "rad/s")
+    }
+}
+
+impl Validate for Twist2 {
+    fn validate(&self) -> Result<(), RangeError> {
+        self.check("twist")
+    }
+}
+
+impl Mount {
+    /// Checks a mount under `prefix`: |x|, |y| ≤ [`MAX_MOUNT_M`], |yaw| ≤
+    /// [`MAX_ANGLE_RAD`].
+    ///
+    /// # Errors
+    ///
+    /// The first field out of range.
+    pub fn check(&self, prefix: &str) -> Result<(), RangeError> {
+        bounds::magnitude(&path(prefix, "x"), self.x, MAX_MOUNT_M, "m")?;
+        bounds::magnitude(&path(prefix, "y"), self.y, MAX_MOUNT_M, "m")?;
+        bounds::angle(&path(prefix, "yaw"), self.yaw)
+    }
+}
+
+impl Vec2 {
+    /// Checks a body-frame point under `prefix`: |x|, |y| ≤ `max` m.
+    ///
+    /// # Errors
+    ///
+    /// The first field out of range.
+    pub fn check(&self, prefix: &str, max: f64) -> Result<(), RangeError> {
+        bounds::magnitude(&path(prefix, "x"), self.x, max, "m")?;
+        bounds::magnitude(&path(prefix, "y"), self.y, max, "m")
     }
 }

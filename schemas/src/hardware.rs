@@ -5,6 +5,9 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::bounds::{
+    self, MAX_CURRENT_A, MAX_FORCE_N, MAX_RATE_RADPS, MAX_SPEED_MPS, RangeError, Validate,
+};
 use crate::geometry::Mount;
 use crate::ids::RobotId;
 
@@ -59,4 +62,39 @@ pub struct SensorReading {
     pub current: f64,
     /// Announced faults.
     pub faults: FaultBits,
+}
+
+impl Validate for Coupling {
+    fn validate(&self) -> Result<(), RangeError> {
+        self.mount.check("coupling.mount")
+    }
+}
+
+impl Validate for ActuatorCommand {
+    fn validate(&self) -> Result<(), RangeError> {
+        bounds::time("command.stamp", self.stamp)?;
+        bounds::magnitude("command.steer_rate", self.steer_rate, MAX_RATE_RADPS, "rad/s")?;
+        bounds::magnitude("command.drive_speed", self.drive_speed, MAX_SPEED_MPS, "m/s")?;
+        bounds::magnitude("command.drive_force", self.drive_force, MAX_FORCE_N, "N")
+    }
+}
+
+impl Validate for SensorReading {
+    /// A reading may carry NaN angles or speeds: a sensor that fails says
+    /// so, and the wheel's dropout detector must see it. Only infinities
+    /// and absurd finite values are refused.
+    fn validate(&self) -> Result<(), RangeError> {
+        bounds::time("sensors.stamp", self.stamp)?;
+        let nan_or = |field: &str, v: f64, max: f64, unit| {
+            if v.is_nan() {
+                Ok(())
+            } else {
+                bounds::magnitude(field, v, max, unit)
+            }
+        };
+        nan_or("sensors.steer_angle", self.steer_angle, bounds::MAX_ANGLE_RAD, "rad")?;
+        nan_or("sensors.steer_rate", self.steer_rate, MAX_RATE_RADPS, "rad/s")?;
+        nan_or("sensors.wheel_speed", self.wheel_speed, MAX_SPEED_MPS, "m/s")?;
+        nan_or("sensors.current", self.current, MAX_CURRENT_A, "A")
+    }
 }

@@ -184,6 +184,13 @@ impl fmt::Debug for InstanceId {
     }
 }
 
+impl crate::bounds::Validate for RobotId {
+    /// Checked on deserialisation already.
+    fn validate(&self) -> Result<(), crate::bounds::RangeError> {
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -229,6 +229,16 @@ pub fn parse_wheel_alive(key: &str) -> Option<WheelAliveKey> {
     })
 }
 
+/// Parses a body agent's liveliness key `newheel/<robot>/body/<instance>`.
+pub fn parse_body_alive(key: &str) -> Option<(RobotId, InstanceId)> {
+    let mut it = key.split('/');
+    let (root, robot, body, inst) = (it.next()?, it.next()?, it.next()?, it.next()?);
+    if it.next().is_some() || root != ROOT || body != "body" {
+        return None;
+    }
+    Some((RobotId::new(robot).ok()?, InstanceId::from_chunk(inst)?))
+}
+
 /// Parses the wheel id out of `newheel/<robot>/wheel/<wheel>/<leaf>`.
 pub fn parse_wheel_leaf(key: &str, leaf: &str) -> Option<(RobotId, WheelId)> {
     let mut it = key.split('/');

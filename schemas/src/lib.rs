@@ -21,12 +21,15 @@
 //! - [`sim`] — control requests to the simulator.
 //! - [`status`] — `RobotStatus`.
 //! - [`record`] — recording-only messages (`Odometry`, `ModeChange`).
+//! - [`bounds`] — the range of every field, the [`Validate`] trait every
+//!   wire type implements, and [`bounds::Sig`] for short numbers in errors.
 //! - [`codec`] — postcard (the compact default) and JSON, both strict and
 //!   size-bounded.
 //!
 //! Frames and units follow ROS REP-103: x forward, y left, z up, yaw
 //! counter-clockwise; metres, radians, seconds, newtons.
 
+pub mod bounds;
 pub mod codec;
 pub mod command;
 pub mod detect;
@@ -39,6 +42,7 @@ pub mod sim;
 pub mod status;
 pub mod wheel;
 
+pub use bounds::{RangeError, Sig, Validate};
 pub use codec::{CodecError, MAX_PAYLOAD_BYTES, WireFormat, decode, encode};
 pub use command::{
     Command, CommandReply, DriveCommand, ErrorCode, FailCommand, GotoCommand, ModeCommand,
@@ -50,10 +54,14 @@ pub use hardware::{ActuatorCommand, Coupling, FaultBits, SensorReading};
 pub use ids::{IdError, InstanceId, RobotId, WheelId};
 pub use record::{ModeChange, Odometry};
 pub use sim::{SimReply, SimRequest};
-pub use status::{Fault, RobotStatus, WheelStatus};
+pub use status::{Fault, Refusals, RobotStatus, WheelStatus};
 pub use wheel::{FailureFlags, FailureKind, WheelInfo, WheelLimits, WheelSetpoint, WheelState};
 
 /// The wire protocol version. Bumped on any incompatible change to a
 /// message; a peer that sees another version refuses the message with
 /// [`ErrorCode::Version`].
-pub const PROTOCOL_VERSION: u16 = 2;
+///
+/// 3: setpoints name their body (`WheelSetpoint::body`), states count
+/// refused setpoints, the status names its body instance and counts
+/// refusals, and every decoder checks ranges.
+pub const PROTOCOL_VERSION: u16 = 3;

@@ -78,13 +78,14 @@ pub fn json_schema(name: &str) -> Option<serde_json::Value> {
     };
     let mode = || json!({"type": "string", "description": "motion mode (snake_case)"});
     let failures = || obj("failure flags: steer_failed, steer_angle (rad), drive_failed");
-    let instance = || string("the wheel process's instance id, 16 hex digits");
+    let instance = || int("the wheel process's instance id (16 hex digits in keys)");
     let (desc, props) = match name {
         ROBOT_STATUS => (
             "A robot's status (newheel/<robot>/status)",
             json!({
                 "protocol": int("protocol version"),
                 "robot": string("robot id"),
+                "instance": int("the body agent's instance id (16 hex digits in keys); a new one means the body restarted"),
                 "t": num("body time, s"),
                 "requested_mode": string("the mode the operator asked for"),
                 "mode": mode(),
@@ -106,13 +107,19 @@ pub fn json_schema(name: &str) -> Option<serde_json::Value> {
                     "residual": num("forward-kinematics residual, m/s")}}},
                 "eject_recommended": {"type": "array", "items": {"type": "string"}},
                 "ejected": {"type": "array", "items": {"type": "string"}},
-                "faults": {"type": "array", "items": {"type": "object"}}
+                "faults": {"type": "array", "items": {"type": "object"}},
+                "refused": {"type": "object", "description": "what the body refused from the network since it started", "properties": {
+                    "states": int("wheel states refused"),
+                    "cmd_vel": int("cmd_vel twists refused"),
+                    "commands": int("commands answered with an error"),
+                    "announcements": int("wheel announcements refused")}}
             }),
         ),
         WHEEL_SETPOINT => (
             "What the body tells a wheel each tick (newheel/<robot>/wheel/<wheel>/setpoint)",
             json!({
                 "instance": instance(),
+                "body": int("the sending body agent's instance id (16 hex digits in keys)"),
                 "seq": int("sequence number"),
                 "stamp": num("body time, s"),
                 "heading": num("target heading, body frame, rad"),
@@ -120,7 +127,7 @@ pub fn json_schema(name: &str) -> Option<serde_json::Value> {
                 "heading_rate": num("feed-forward steering rate, rad/s"),
                 "accel": num("feed-forward rim acceleration, m/s^2"),
                 "force": num("feed-forward drive force, N"),
-                "lifetime": num("validity, s")
+                "lifetime": num("validity from arrival, s (0: the wheel's default)")
             }),
         ),
         WHEEL_STATE => (
@@ -136,7 +143,8 @@ pub fn json_schema(name: &str) -> Option<serde_json::Value> {
                 "setpoint_seq": int("seq of the setpoint tracked"),
                 "holding": boolean("the setpoint expired"),
                 "failures": failures(),
-                "info_rev": int("revision of the wheel's info")
+                "info_rev": int("revision of the wheel's info"),
+                "refused": int("setpoints refused since the agent started")
             }),
         ),
         POSE2 => return Some(pose()),
@@ -225,6 +233,8 @@ mod tests {
             eject_recommended: vec![],
             ejected: vec![],
             faults: vec![],
+            instance: InstanceId(2),
+            refused: crate::Refusals::default(),
         };
         keys_match(
             schema_names::ROBOT_STATUS,
@@ -232,6 +242,7 @@ mod tests {
         );
         let sp = WheelSetpoint {
             instance: InstanceId(1),
+            body: InstanceId(2),
             seq: 1,
             stamp: 0.0,
             heading: 0.0,
@@ -257,6 +268,7 @@ mod tests {
             holding: false,
             failures: FailureFlags::HEALTHY,
             info_rev: 0,
+            refused: 0,
         };
         keys_match(schema_names::WHEEL_STATE, serde_json::to_value(st).unwrap());
         keys_match(schema_names::POSE2, serde_json::to_value(pose).unwrap());

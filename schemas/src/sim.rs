@@ -4,6 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::bounds::{self, MAX_GOAL_M, RangeError, Validate};
 use crate::geometry::{Mount, Pose2};
 use crate::ids::{RobotId, WheelId};
 use crate::wheel::FailureKind;
@@ -88,4 +89,39 @@ pub enum SimReply {
         /// Why.
         reason: String,
     },
+}
+
+/// Largest grade the simulator accepts, rad (about 34°).
+pub const MAX_SLOPE_RAD: f64 = 0.6;
+
+fn check_place(prefix: &str, p: &Pose2) -> Result<(), RangeError> {
+    bounds::magnitude(&bounds::path(prefix, "x"), p.x, MAX_GOAL_M, "m")?;
+    bounds::magnitude(&bounds::path(prefix, "y"), p.y, MAX_GOAL_M, "m")?;
+    bounds::angle(&bounds::path(prefix, "theta"), p.theta)
+}
+
+impl Validate for SimRequest {
+    fn validate(&self) -> Result<(), RangeError> {
+        match self {
+            SimRequest::Spawn { pose, .. } => check_place("spawn.pose", pose),
+            SimRequest::Reset { pose, .. } => check_place("reset.pose", pose),
+            SimRequest::Attach { mount, .. } => mount.check("attach.mount"),
+            SimRequest::SetTerrain {
+                slope, downhill, ..
+            } => {
+                bounds::magnitude("set_terrain.slope", *slope, MAX_SLOPE_RAD, "rad")?;
+                bounds::angle("set_terrain.downhill", *downhill)
+            }
+            SimRequest::Remove { .. }
+            | SimRequest::Eject { .. }
+            | SimRequest::Fail { .. }
+            | SimRequest::Repair { .. } => Ok(()),
+        }
+    }
+}
+
+impl Validate for SimReply {
+    fn validate(&self) -> Result<(), RangeError> {
+        Ok(())
+    }
 }

@@ -3,10 +3,11 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::bounds::{self, MAX_LIST, MAX_SPEED_MPS, MAX_WHEELS, RangeError, Validate};
 use crate::command::{ModeRequest, MotionMode};
 use crate::detect::FaultDetection;
 use crate::geometry::{Mount, Pose2, Twist2, Vec2};
-use crate::ids::{RobotId, WheelId};
+use crate::ids::{InstanceId, RobotId, WheelId};
 use crate::wheel::FailureKind;
 
 /// Reads an `f64` that may be NaN: JSON has no NaN and serde_json writes
@@ -69,6 +70,22 @@ pub struct Fault {
     pub detection: Option<FaultDetection>,
 }
 
+/// What the body refused from the network since it started, by kind.
+/// Each refusal is also logged, at most once a second per kind with a
+/// count.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct Refusals {
+    /// Wheel states: undecodable, out of range, non-finite, from an
+    /// instance it did not admit, or out of order.
+    pub states: u64,
+    /// `cmd_vel` twists: undecodable, out of range or over the limits.
+    pub cmd_vel: u64,
+    /// Commands answered with an error.
+    pub commands: u64,
+    /// Wheel announcements (tokens and infos) refused.
+    pub announcements: u64,
+}
+
 /// The whole robot.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RobotStatus {
@@ -76,6 +93,9 @@ pub struct RobotStatus {
     pub protocol: u16,
     /// The robot.
     pub robot: RobotId,
+    /// The body agent's process: a new one means the body restarted (and
+    /// its odometry with it).
+    pub instance: InstanceId,
     /// Body time, s.
     pub t: f64,
     /// The mode the operator asked for.
@@ -103,12 +123,80 @@ pub struct RobotStatus {
     pub ejected: Vec<WheelId>,
     /// Recent faults and what was done about them, oldest first.
     pub faults: Vec<Fault>,
+    /// What the body refused from the network.
+    pub refused: Refusals,
+}
+
+impl WheelStatus {
+    fn check(&self) -> Result<(), RangeError> {
+        self.mount.check("status.wheels.mount")?;
+        // NaN headings mean "not heard from yet" (JSON null).
+        for (f, v) in [
+            ("status.wheels.heading", self.heading),
+            ("status.wheels.target_heading", self.target_heading),
+        ] {
+            if !v.is_nan() {
+                bounds::angle(f, v)?;
+            }
+        }
+        bounds::magnitude("status.wheels.speed", self.speed, MAX_SPEED_MPS, "m/s")?;
+        bounds::magnitude(
+            "status.wheels.target_speed",
+            self.target_speed,
+            MAX_SPEED_MPS,
+            "m/s",
+        )?;
+        bounds::finite("status.wheels.residual", self.residual)
+    }
+}
+
+impl Validate for RobotStatus {
+    fn validate(&self) -> Result<(), RangeError> {
+        bounds::time("status.t", self.t)?;
+        if self.dof > 3 {
+            return Err(RangeError::Invalid {
+                field: "status.dof".to_owned(),
+                reason: format!("{} is not 0 to 3", self.dof),
+            });
+        }
+        if let Some(p) = self.icr {
+            bounds::finite("status.icr.x", p.x)?;
+            bounds::finite("status.icr.y", p.y)?;
+        }
+        self.pose.check("status.pose")?;
+        self.twist.check("status.twist")?;
+        if let Some(g) = self.goal {
+            g.check("status.goal")?;
+        }
+        bounds::count("status.wheels", self.wheels.len(), MAX_WHEELS)?;
+        for w in &self.wheels {
+            w.check()?;
+        }
+        bounds::count("status.eject_recommended", self.eject_recommended.len(), MAX_WHEELS)?;
+        bounds::count("status.ejected", self.ejected.len(), MAX_WHEELS)?;
+        bounds::count("status.faults", self.faults.len(), MAX_LIST)?;
+        for f in &self.faults {
+            bounds::time("status.faults.t", f.t)?;
+            if let Some(d) = &f.detection {
+                d.evidence.check("status.faults.detection.evidence")?;
+            }
+        }
+        Ok(())
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::codec::{WireFormat, decode, encode};
+    use crate::codec::{WireFormat, encode};
+    use serde::de::DeserializeOwned;
+
+    fn decode<T: DeserializeOwned>(bytes: &[u8], format: WireFormat) -> T {
+        match format {
+            WireFormat::Json => serde_json::from_slice(bytes).unwrap(),
+            WireFormat::Postcard => postcard::from_bytes(bytes).unwrap(),
+        }
+    }
 
     /// Regression: a status taken before a wheel was heard from has a NaN
     /// heading; JSON wrote it as `null` and then refused to read it back
@@ -129,7 +217,7 @@ mod tests {
         };
         for format in [WireFormat::Json, WireFormat::Postcard] {
             let bytes = encode(&w, format).unwrap();
-            let back: WheelStatus = decode(&bytes, format).unwrap();
+            let back: WheelStatus = decode(&bytes, format);
             assert!(
                 back.heading.is_nan() && back.target_heading.is_nan(),
                 "{format:?}"

@@ -2,6 +2,11 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::bounds::{
+    self, ACCEL_LIMIT_MPS2, DRIVE_FORCE_LIMIT_N, MAX_ACCEL_MPS2, MAX_CURRENT_A, MAX_FORCE_N,
+    MAX_LIST, MAX_RATE_RADPS, MAX_SPEED_MPS, MODULE_MASS_KG, RADIUS_M, RangeError,
+    SPEED_LIMIT_MPS, STATE_PERIOD_S, STEER_RATE_LIMIT_RADPS, Validate, path,
+};
 use crate::detect::Detection;
 use crate::geometry::Mount;
 use crate::ids::{InstanceId, RobotId, WheelId};
@@ -155,7 +160,11 @@ pub struct WheelSetpoint {
     /// The wheel process this setpoint is for: a wheel ignores setpoints
     /// addressed to another instance (a refused duplicate id never drives).
     pub instance: InstanceId,
-    /// Monotonic sequence number from the body agent.
+    /// The body agent that sent it: a wheel follows only the body whose
+    /// liveliness token it sees for its robot.
+    pub body: InstanceId,
+    /// Sequence number, increasing per body instance. The wheel orders by
+    /// it, never by the stamp.
     pub seq: u64,
     /// Body time at which it was computed, s.
     pub stamp: f64,
@@ -170,8 +179,10 @@ pub struct WheelSetpoint {
     /// Feed-forward drive force the wheel should add to carry its share of a
     /// dragged wheel (eqs. 15-16), N.
     pub force: f64,
-    /// How long this setpoint stays valid, s. After that the wheel stops
-    /// driving and holds its steering.
+    /// How long this setpoint stays valid, s, counted by the wheel from
+    /// when it arrived. After that the wheel stops driving and holds its
+    /// steering. 0 takes the wheel's default; the wheel never grants more
+    /// than its own maximum (at most [`bounds::SETPOINT_LIFETIME_S`]).
     pub lifetime: f64,
 }
 
@@ -203,4 +214,169 @@ pub struct WheelState {
     /// does (a new mount, new failure flags), telling the body to fetch it
     /// again.
     pub info_rev: u32,
+    /// Setpoints refused since the agent started: out of range, from
+    /// another body, for another instance, or out of order.
+    pub refused: u64,
+}
+
+impl WheelLimits {
+    /// Checks the limits under `prefix`: every limit positive and bounded,
+    /// the radius and mass physical, steering limits ordered.
+    ///
+    /// # Errors
+    ///
+    /// The first field out of range.
+    pub fn check(&self, prefix: &str) -> Result<(), RangeError> {
+        RADIUS_M.check(&path(prefix, "radius"), self.radius, "m")?;
+        SPEED_LIMIT_MPS.check(&path(prefix, "max_speed"), self.max_speed, "m/s")?;
+        ACCEL_LIMIT_MPS2.check(&path(prefix, "max_accel"), self.max_accel, "m/s²")?;
+        STEER_RATE_LIMIT_RADPS.check(
+            &path(prefix, "max_steer_rate"),
+            self.max_steer_rate,
+            "rad/s",
+        )?;
+        DRIVE_FORCE_LIMIT_N.check(
+            &path(prefix, "max_drive_force"),
+            self.max_drive_force,
+            "N",
+        )?;
+        MODULE_MASS_KG.check(&path(prefix, "mass"), self.mass, "kg")?;
+        if let Some([lo, hi]) = self.steer_limits {
+            let field = path(prefix, "steer_limits");
+            bounds::angle(&field, lo)?;
+            bounds::angle(&field, hi)?;
+            if lo >= hi {
+                return Err(RangeError::Invalid {
+                    field,
+                    reason: format!(
+                        "min {} rad must be below max {} rad",
+                        bounds::Sig(lo),
+                        bounds::Sig(hi)
+                    ),
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+impl FailureFlags {
+    /// Checks the stuck angle under `prefix`.
+    ///
+    /// # Errors
+    ///
+    /// The stuck angle is not finite or absurd.
+    pub fn check(&self, prefix: &str) -> Result<(), RangeError> {
+        bounds::angle(&path(prefix, "steer_angle"), self.steer_angle)
+    }
+}
+
+impl Validate for WheelInfo {
+    fn validate(&self) -> Result<(), RangeError> {
+        self.mount.check("info.mount")?;
+        self.limits.check("info.limits")?;
+        self.failures.check("info.failures")?;
+        STATE_PERIOD_S.check("info.state_period", self.state_period, "s")?;
+        bounds::count("info.detections", self.detections.len(), MAX_LIST)?;
+        for d in &self.detections {
+            d.check("info.detections")?;
+        }
+        Ok(())
+    }
+}
+
+impl Validate for WheelSetpoint {
+    fn validate(&self) -> Result<(), RangeError> {
+        bounds::time("setpoint.stamp", self.stamp)?;
+        bounds::angle("setpoint.heading", self.heading)?;
+        bounds::magnitude("setpoint.speed", self.speed, MAX_SPEED_MPS, "m/s")?;
+        bounds::magnitude(
+            "setpoint.heading_rate",
+            self.heading_rate,
+            MAX_RATE_RADPS,
+            "rad/s",
+        )?;
+        bounds::magnitude("setpoint.accel", self.accel, MAX_ACCEL_MPS2, "m/s²")?;
+        bounds::magnitude("setpoint.force", self.force, MAX_FORCE_N, "N")?;
+        bounds::within(
+            "setpoint.lifetime",
+            self.lifetime,
+            0.0,
+            bounds::SETPOINT_LIFETIME_S.max,
+            "s",
+        )
+    }
+}
+
+impl Validate for WheelState {
+    fn validate(&self) -> Result<(), RangeError> {
+        bounds::time("state.stamp", self.stamp)?;
+        bounds::angle("state.heading", self.heading)?;
+        bounds::magnitude("state.speed", self.speed, MAX_SPEED_MPS, "m/s")?;
+        bounds::magnitude(
+            "state.heading_rate",
+            self.heading_rate,
+            // A body's yaw rate plus the steering rate.
+            2.0 * MAX_RATE_RADPS,
+            "rad/s",
+        )?;
+        bounds::magnitude("state.current", self.current, MAX_CURRENT_A, "A")?;
+        self.failures.check("state.failures")
+    }
+}
+
+#[cfg(test)]
+mod range_tests {
+    use super::*;
+
+    fn setpoint() -> WheelSetpoint {
+        WheelSetpoint {
+            instance: InstanceId(1),
+            body: InstanceId(2),
+            seq: 1,
+            stamp: 0.0,
+            heading: 0.0,
+            speed: 0.5,
+            heading_rate: 0.0,
+            accel: 0.0,
+            force: 0.0,
+            lifetime: 0.25,
+        }
+    }
+
+    #[test]
+    fn setpoints_out_of_range_are_refused_with_the_field() {
+        assert!(setpoint().validate().is_ok());
+        for (f, what) in [
+            ((|s: &mut WheelSetpoint| s.force = 1e300) as fn(&mut WheelSetpoint), "force"),
+            (|s| s.lifetime = 1e300, "lifetime"),
+            (|s| s.lifetime = -1.0, "lifetime"),
+            (|s| s.stamp = 1e300, "stamp"),
+            (|s| s.speed = f64::NAN, "speed"),
+            (|s| s.heading = 1e300, "heading"),
+        ] {
+            let mut s = setpoint();
+            f(&mut s);
+            let e = s.validate().unwrap_err();
+            assert!(e.to_string().contains(what), "{e}");
+        }
+    }
+
+    #[test]
+    fn limits_of_finite_nonsense_are_refused() {
+        for f in [
+            (|l: &mut WheelLimits| l.max_speed = 1e300) as fn(&mut WheelLimits),
+            |l| l.max_speed = 0.0,
+            |l| l.max_speed = 1e-9,
+            |l| l.radius = 1e-9,
+            |l| l.mass = 1e9,
+            |l| l.max_drive_force = 1e6,
+            |l| l.steer_limits = Some([1.0, -1.0]),
+        ] {
+            let mut l = WheelLimits::default();
+            f(&mut l);
+            assert!(l.check("limits").is_err(), "{l:?}");
+        }
+        assert!(WheelLimits::default().check("limits").is_ok());
+    }
 }

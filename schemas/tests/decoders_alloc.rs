@@ -9,8 +9,8 @@ mod samples;
 use std::alloc::System;
 
 use newheel_schemas::{
-    CodecError, CommandReply, ErrorCode, MAX_PAYLOAD_BYTES, RobotStatus, SimRequest, WireFormat,
-    decode, encode,
+    CodecError, CommandReply, ErrorCode, MAX_PAYLOAD_BYTES, RobotStatus, SimRequest, Validate,
+    WireFormat, decode, encode,
 };
 use serde::de::DeserializeOwned;
 use stats_alloc::{INSTRUMENTED_SYSTEM, Region, StatsAlloc};
@@ -34,7 +34,7 @@ fn varint(mut n: u64) -> Vec<u8> {
 
 /// Bytes allocated while decoding `bytes` as `T` (postcard), and whether it
 /// decoded.
-fn allocated_by<T: DeserializeOwned>(bytes: &[u8], format: WireFormat) -> (usize, bool) {
+fn allocated_by<T: DeserializeOwned + Validate>(bytes: &[u8], format: WireFormat) -> (usize, bool) {
     let region = Region::new(GLOBAL);
     let ok = decode::<T>(bytes, format).is_ok();
     (region.change().bytes_allocated, ok)
@@ -43,15 +43,17 @@ fn allocated_by<T: DeserializeOwned>(bytes: &[u8], format: WireFormat) -> (usize
 #[test]
 fn huge_length_prefixes_allocate_nothing_and_oversized_payloads_are_not_decoded() {
     // RobotStatus ends with four Vec lengths (wheels, eject_recommended,
-    // ejected, faults), each 0 in the empty sample.
+    // ejected, faults), each 0 in the empty sample, then the four refusal
+    // counters (0 too).
     let empty = encode(&samples::statuses()[0], WireFormat::Postcard).unwrap();
-    let head = &empty[..empty.len() - 4];
+    let head = &empty[..empty.len() - 8];
     for claim in [1u64 << 20, 1 << 32, u32::MAX as u64, u64::MAX >> 1] {
         for field in 0..4 {
             let mut b = head.to_vec();
             b.extend(std::iter::repeat_n(0u8, field));
             b.extend(varint(claim));
             b.extend(std::iter::repeat_n(0u8, 3 - field));
+            b.extend([0u8; 4]);
             b.extend([1u8; 32]);
             let (bytes, ok) = allocated_by::<RobotStatus>(&b, WireFormat::Postcard);
             assert!(!ok, "claim {claim} in field {field} decoded");

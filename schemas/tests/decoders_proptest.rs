@@ -15,8 +15,8 @@ mod samples;
 
 use newheel_schemas::{
     ActuatorCommand, Command, CommandReply, Coupling, DriveCommand, Pose2, RobotId, RobotStatus,
-    SensorReading, SimReply, SimRequest, WheelInfo, WheelSetpoint, WheelState, WireFormat, decode,
-    encode,
+    SensorReading, SimReply, SimRequest, Validate, WheelInfo, WheelSetpoint, WheelState,
+    WireFormat, decode, encode,
 };
 use proptest::prelude::*;
 use serde::Serialize;
@@ -167,14 +167,32 @@ fn seeds<T: Serialize>(values: &[T]) -> (Vec<Vec<u8>>, Vec<Vec<u8>>) {
     (enc(WireFormat::Postcard), enc(WireFormat::Json))
 }
 
-/// The properties, for one postcard and one JSON payload.
-fn check<T: Serialize + DeserializeOwned>(postcard: &[u8], json: &[u8]) {
-    if let Ok(v) = decode::<T>(postcard, WireFormat::Postcard) {
+/// The properties, for one postcard and one JSON payload:
+/// - nothing panics;
+/// - what is accepted satisfies the range checks, and re-encodes to
+///   something accepted again;
+/// - what serde alone would take but is out of range is refused (the
+///   decoder accepts exactly the in-range values).
+fn check<T: Serialize + DeserializeOwned + Validate>(postcard: &[u8], json: &[u8]) {
+    let raw_postcard = postcard::take_from_bytes::<T>(postcard)
+        .ok()
+        .filter(|(_, rest)| rest.is_empty())
+        .map(|(v, _)| v);
+    let decoded = decode::<T>(postcard, WireFormat::Postcard);
+    assert_eq!(
+        decoded.is_ok(),
+        postcard.len() <= newheel_schemas::MAX_PAYLOAD_BYTES
+            && raw_postcard.is_some_and(|v| v.validate().is_ok()),
+        "postcard: accepted iff it parses and is in range"
+    );
+    if let Ok(v) = decoded {
+        v.validate().expect("accepted postcard is in range");
         let again = encode(&v, WireFormat::Postcard).unwrap();
         let back: T = decode(&again, WireFormat::Postcard).expect("re-encoded postcard decodes");
         assert_eq!(encode(&back, WireFormat::Postcard).unwrap(), again);
     }
     if let Ok(v) = decode::<T>(json, WireFormat::Json) {
+        v.validate().expect("accepted JSON is in range");
         let again = encode(&v, WireFormat::Json).unwrap();
         decode::<T>(&again, WireFormat::Json).expect("re-encoded JSON decodes");
     }
@@ -270,5 +288,72 @@ fn hostile_json_is_refused() {
             "{:?}",
             String::from_utf8_lossy(&c[..c.len().min(60)])
         );
+    }
+}
+
+/// Regression (finite nonsense accepted): an ICR of 1e300, a goal heading
+/// of 1e300 rad and a 1e300 m/s twist decoded and reached the body.
+#[test]
+fn finite_nonsense_commands_are_refused_with_the_field() {
+    for (c, field) in [
+        (&br#"{"mode": {"mode": "omni", "icr": {"x": 1e300, "y": 0}}}"#[..], "mode.icr.x"),
+        (br#"{"mode": {"mode": "ackermann", "icr": {"x": 0, "y": 1e154}}}"#, "mode.icr.y"),
+        (br#"{"goto": {"x": 1, "y": 2, "theta": 1e300}}"#, "goto.theta"),
+        (br#"{"drive": {"vx": 1e300, "vy": 0, "wz": 0}}"#, "drive.vx"),
+        (br#"{"set_pose": {"x": 1e9, "y": 0, "theta": 0}}"#, "set_pose.x"),
+    ] {
+        let e = decode::<Command>(c, WireFormat::Json).unwrap_err();
+        let text = e.to_string();
+        assert!(text.contains(field), "{text}");
+        assert!(text.len() < 120, "numbers are short: {text}");
+    }
+}
+
+/// Regression (fake wheels with finite nonsense admitted): mount x = 1e9,
+/// max_speed 1e300 or 1e-9, state_period 1e9 or 1e-9, and a setpoint force
+/// of 1e300 N, all decoded.
+#[test]
+fn fake_wheels_with_finite_nonsense_are_refused() {
+    let base = samples::infos().remove(0);
+    let mut cases: Vec<(WheelInfo, &str)> = Vec::new();
+    let mut push = |f: fn(&mut WheelInfo), field: &'static str| {
+        let mut i = base.clone();
+        f(&mut i);
+        cases.push((i, field));
+    };
+    push(|i| i.mount.x = 1e9, "info.mount.x");
+    push(|i| i.limits.max_speed = 1e300, "info.limits.max_speed");
+    push(|i| i.limits.max_speed = 1e-9, "info.limits.max_speed");
+    push(|i| i.state_period = 1e9, "info.state_period");
+    push(|i| i.state_period = 1e-9, "info.state_period");
+    push(|i| i.limits.radius = 1e3, "info.limits.radius");
+    push(|i| i.limits.mass = 0.0, "info.limits.mass");
+    for (info, field) in cases {
+        for f in [WireFormat::Postcard, WireFormat::Json] {
+            let bytes = encode(&info, f).unwrap();
+            let e = decode::<WheelInfo>(&bytes, f).unwrap_err();
+            assert!(e.to_string().contains(field), "{f:?}: {e}");
+        }
+    }
+    let mut sp = samples::setpoints().remove(0);
+    sp.force = 1e300;
+    let bytes = encode(&sp, WireFormat::Postcard).unwrap();
+    assert!(decode::<WheelSetpoint>(&bytes, WireFormat::Postcard).is_err());
+}
+
+/// Regression (NaN state accepted): a state with a NaN heading or speed
+/// decoded, and marked its wheel online with `heading: null`.
+#[test]
+fn nan_states_are_refused() {
+    for f in [
+        (|s: &mut WheelState| s.heading = f64::NAN) as fn(&mut WheelState),
+        |s| s.speed = f64::NAN,
+        |s| s.speed = f64::INFINITY,
+        |s| s.current = f64::NAN,
+    ] {
+        let mut st = samples::states().remove(0);
+        f(&mut st);
+        let bytes = encode(&st, WireFormat::Postcard).unwrap();
+        assert!(decode::<WheelState>(&bytes, WireFormat::Postcard).is_err());
     }
 }

@@ -12,7 +12,7 @@ use newheel_body_agent::{BodyAgentConfig, BodyConfig};
 use newheel_edge::cli::{Outcome, send_command};
 use newheel_edge::net::record::{LiveOptions, record_live};
 use newheel_edge::net::{
-    Mode, ZenohArgs, decode_sample, listening_locators, open_session, random_instance,
+    Mode, ZenohArgs, decode_sample, open_listening, open_session, random_instance,
 };
 use newheel_edge::record::Recorder;
 use newheel_schemas::{
@@ -74,14 +74,9 @@ pub async fn run_distributed(scenario: &Scenario, opts: &Options) -> Result<(Run
     let mut hub_args = ZenohArgs::loopback_test(false, vec![]);
     hub_args.mode = Some(Mode::Router);
     hub_args.listen = vec![opts.listen.clone()];
-    let hub = open_session(&hub_args)
+    let (hub, endpoint) = open_listening(&hub_args)
         .await
         .with_context(|| format!("listening on {}", opts.listen))?;
-    let endpoint = listening_locators(&hub)
-        .await?
-        .into_iter()
-        .find(|l| l.starts_with("tcp/127.0.0.1:"))
-        .context("the simulator's router has no loopback tcp locator")?;
     if opts.narrate {
         eprintln!(
             "simulator listening on {endpoint} (try: newheel status {robot_id} -e {endpoint})"
@@ -93,7 +88,11 @@ pub async fn run_distributed(scenario: &Scenario, opts: &Options) -> Result<(Run
         tasks: Vec::new(),
         sessions: Vec::new(),
     };
-    let peer_args = ZenohArgs::loopback_test(true, vec![endpoint.clone()]);
+    // Peers listen too (gossip meshes them), with the admin space off.
+    let peer_args = ZenohArgs {
+        admin_space: false,
+        ..ZenohArgs::loopback_test(true, vec![endpoint.clone()])
+    };
     let recording = match &opts.record {
         Some(path) => {
             let rec = Recorder::create(path, robot_id.clone())

@@ -112,8 +112,10 @@ impl FastSim {
     fn route_wheel(&mut self, r: usize, k: usize, acts: Vec<WheelAction>) {
         let t = self.t;
         let sr = &mut self.robots[r];
+        let mut joined = false;
         for a in acts {
             match a {
+                WheelAction::Warn(_) => {}
                 WheelAction::Actuate(cmd) => sr.physics.modules[k].cmd = cmd,
                 WheelAction::PublishState { state, .. } => {
                     let wheel = sr.wheels[k].id().clone();
@@ -124,6 +126,7 @@ impl FastSim {
                         .handle(t, BodyEvent::WheelState { wheel, state }, &mut sr.out);
                 }
                 WheelAction::Join { info, .. } => {
+                    joined = true;
                     sr.body.handle(
                         t,
                         BodyEvent::WheelAlive {
@@ -141,6 +144,14 @@ impl FastSim {
                 }
                 WheelAction::UpdateInfo(_) => {}
             }
+        }
+        if joined {
+            // On joining, a wheel agent sees its robot's body token (a
+            // liveliness subscriber with history).
+            let body = sr.body.config().instance;
+            let mut acts = Vec::new();
+            sr.wheels[k].handle(t, WheelEvent::BodyAlive(body), &mut acts);
+            self.route_wheel(r, k, acts);
         }
         self.route_body(r);
     }

@@ -249,6 +249,7 @@ async fn only_the_operator_commands_through_the_secured_router() {
         holding: false,
         failures: Default::default(),
         info_rev: 0,
+        refused: 0,
     };
     let (lie_payload, lie_enc) = encode_payload(&lie, WireFormat::Postcard).unwrap();
     for _ in 0..20 {

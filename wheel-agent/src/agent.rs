@@ -3,13 +3,15 @@
 //! wake-up, a watch channel for the coupling); nothing queues.
 
 use std::future::Future;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use newheel_edge::net::{decode_sample, encode_payload, reply_format};
-use newheel_schemas::{Coupling, RobotId, WheelInfo, WheelSetpoint, WireFormat, keys};
-use tokio::sync::{Notify, watch};
+use newheel_edge::refusals::RefusalLog;
+use newheel_schemas::{Coupling, InstanceId, RobotId, WheelInfo, WheelSetpoint, WireFormat, keys};
+use tokio::sync::{Notify, mpsc, watch};
 use tokio::time::MissedTickBehavior;
 use zenoh::Session;
 use zenoh::Wait;
@@ -17,6 +19,7 @@ use zenoh::liveliness::LivelinessToken;
 use zenoh::pubsub::{Publisher, Subscriber};
 use zenoh::qos::{CongestionControl, Priority};
 use zenoh::query::Queryable;
+use zenoh::sample::SampleKind;
 
 use crate::core::{WheelAction, WheelCore, WheelCoreConfig, WheelEvent};
 use crate::hardware::{Hardware, IdealHardware, SimHardware};
@@ -54,10 +57,51 @@ impl Clock {
 }
 
 /// The newest setpoint and a wake-up for the control loop.
-#[derive(Debug, Default)]
+#[derive(Debug)]
 struct SetpointSlot {
     latest: Mutex<Option<WheelSetpoint>>,
     wake: Notify,
+    /// Setpoint payloads that did not decode (or were out of range):
+    /// added to the core's own count in every published state.
+    undecodable: AtomicU64,
+    /// Their rate-limited log.
+    log: Mutex<RefusalLog>,
+    clock: Clock,
+}
+
+impl SetpointSlot {
+    fn new(clock: Clock) -> Self {
+        SetpointSlot {
+            latest: Mutex::new(None),
+            wake: Notify::new(),
+            undecodable: AtomicU64::new(0),
+            log: Mutex::new(RefusalLog::new()),
+            clock,
+        }
+    }
+
+    fn refuse(&self, id: &newheel_schemas::WheelId, why: impl std::fmt::Display) {
+        self.undecodable.fetch_add(1, Ordering::Relaxed);
+        let line = self
+            .log
+            .lock()
+            .ok()
+            .and_then(|mut l| l.note(self.clock.now(), "setpoint payloads", why));
+        if let Some(line) = line {
+            tracing::warn!("{id}: {line}");
+        }
+    }
+}
+
+/// Depth of the body-liveliness event queue (tokens are rare; beyond it
+/// they are dropped and logged).
+const BODY_EVENTS: usize = 64;
+
+/// A body agent's token came or went.
+#[derive(Debug, Clone, Copy)]
+enum BodyToken {
+    Alive(InstanceId),
+    Gone(InstanceId),
 }
 
 /// What the agent declared on its robot.
@@ -67,7 +111,36 @@ struct Joined {
     token: LivelinessToken,
     _queryable: Queryable<()>,
     _setpoints: Subscriber<()>,
+    _bodies: Subscriber<()>,
     state: Publisher<'static>,
+}
+
+/// Subscribes to the robot's body tokens, with history (the body that is
+/// already running), as events for the core.
+async fn watch_bodies(
+    session: &Session,
+    robot: &RobotId,
+    tx: mpsc::Sender<BodyToken>,
+) -> Result<Subscriber<()>> {
+    session
+        .liveliness()
+        .declare_subscriber(keys::body_alive_all(robot))
+        .history(true)
+        .callback(move |sample| {
+            let Some((_, inst)) = keys::parse_body_alive(sample.key_expr().as_str()) else {
+                return;
+            };
+            let ev = match sample.kind() {
+                SampleKind::Put => BodyToken::Alive(inst),
+                SampleKind::Delete => BodyToken::Gone(inst),
+            };
+            if tx.try_send(ev).is_err() {
+                tracing::warn!("body-token queue full: an event was dropped");
+            }
+        })
+        .await
+        .map_err(anyhow::Error::from_boxed)
+        .context("declaring the body liveliness subscriber")
 }
 
 async fn join(
@@ -75,6 +148,7 @@ async fn join(
     robot: RobotId,
     info: WheelInfo,
     slot: &Arc<SetpointSlot>,
+    bodies: mpsc::Sender<BodyToken>,
 ) -> Result<Joined> {
     let id = info.id.clone();
     let instance = info.instance;
@@ -106,6 +180,7 @@ async fn join(
         .map_err(anyhow::Error::from_boxed)
         .context("declaring the info queryable")?;
     let sink = slot.clone();
+    let wheel = id.clone();
     let setpoints = session
         .declare_subscriber(keys::wheel_setpoint(&robot, &id))
         .callback(
@@ -116,7 +191,7 @@ async fn join(
                     }
                     sink.wake.notify_one();
                 }
-                Err(e) => tracing::debug!("bad setpoint on {}: {e:#}", sample.key_expr()),
+                Err(e) => sink.refuse(&wheel, format_args!("{e:#}")),
             },
         )
         .await
@@ -130,6 +205,7 @@ async fn join(
         .await
         .map_err(anyhow::Error::from_boxed)
         .context("declaring the state publisher")?;
+    let bodies = watch_bodies(session, &robot, bodies).await?;
     let token = session
         .liveliness()
         .declare_token(keys::wheel_alive(&robot, &id, instance))
@@ -143,6 +219,7 @@ async fn join(
         token,
         _queryable: queryable,
         _setpoints: setpoints,
+        _bodies: bodies,
         state,
     })
 }
@@ -154,13 +231,14 @@ async fn leave(joined: Joined) {
         info,
         _queryable,
         _setpoints,
+        _bodies,
         state,
     } = joined;
     // Token first: the body sees the wheel go before anything else does.
     if let Err(e) = token.undeclare().await {
         tracing::warn!("undeclaring the token on {robot}: {e}");
     }
-    drop((info, _queryable, _setpoints, state));
+    drop((info, _queryable, _setpoints, _bodies, state));
     tracing::info!("withdrew from robot {robot}");
 }
 
@@ -194,7 +272,8 @@ pub async fn run(
         .await
         .map_err(anyhow::Error::from_boxed)
         .context("declaring the coupling subscriber")?;
-    let slot = Arc::new(SetpointSlot::default());
+    let slot = Arc::new(SetpointSlot::new(clock));
+    let (body_tx, mut body_rx) = mpsc::channel::<BodyToken>(BODY_EVENTS);
     let mut joined: Option<Joined> = None;
     let mut actions = Vec::new();
     if let Some(c) = config.coupling.clone() {
@@ -210,6 +289,7 @@ pub async fn run(
             &mut joined,
             hw.as_mut(),
             &slot,
+            &body_tx,
             clock.now(),
         )
         .await?;
@@ -226,6 +306,13 @@ pub async fn run(
                     let now = clock.now();
                     core.handle(now, WheelEvent::Setpoint(sp), &mut actions);
                 }
+            }
+            Some(token) = body_rx.recv() => {
+                let ev = match token {
+                    BodyToken::Alive(b) => WheelEvent::BodyAlive(b),
+                    BodyToken::Gone(b) => WheelEvent::BodyGone(b),
+                };
+                core.handle(clock.now(), ev, &mut actions);
             }
             changed = coupling_rx.changed() => {
                 if changed.is_err() {
@@ -250,12 +337,17 @@ async fn perform(
     joined: &mut Option<Joined>,
     hw: &mut dyn Hardware,
     slot: &Arc<SetpointSlot>,
+    bodies: &mpsc::Sender<BodyToken>,
     now: f64,
 ) -> Result<()> {
     for action in actions.drain(..) {
         match action {
             WheelAction::Actuate(cmd) => hw.write(&cmd, now),
-            WheelAction::PublishState { robot, state } => {
+            WheelAction::Warn(line) => tracing::warn!("{line}"),
+            WheelAction::PublishState { robot, mut state } => {
+                state.refused = state
+                    .refused
+                    .saturating_add(slot.undecodable.load(Ordering::Relaxed));
                 if let Some(j) = joined.as_ref().filter(|j| j.robot == robot) {
                     match encode_payload(&state, WireFormat::Postcard) {
                         Ok((payload, encoding)) => {
@@ -289,7 +381,7 @@ async fn perform(
                 if let Ok(mut g) = slot.latest.lock() {
                     *g = None;
                 }
-                *joined = Some(join(session, robot, info, slot).await?);
+                *joined = Some(join(session, robot, info, slot, bodies.clone()).await?);
             }
         }
     }

@@ -3,6 +3,7 @@
 use clap::{Parser, ValueEnum};
 use newheel_edge::cli::{parse_pair, parse_triple};
 use newheel_edge::net::ZenohArgs;
+use newheel_schemas::bounds::{self, DEFAULT_SETPOINT_LIFETIME_S, SETPOINT_LIFETIME_S, STATE_PERIOD_S};
 use newheel_schemas::{Coupling, Mount, RobotId, WheelId, WheelLimits};
 
 use crate::agent::{HardwareKind, WheelAgentConfig};
@@ -66,9 +67,16 @@ pub struct Args {
     /// An unpowered caster (no drive, no steering motor).
     #[arg(long)]
     pub passive: bool,
-    /// State publication rate, Hz (the body's watchdog counts in periods).
+    /// State publication rate, Hz, 1 to 1000 (the body's watchdog counts in
+    /// periods).
     #[arg(long, default_value_t = 50.0)]
     pub state_rate: f64,
+    /// The longest a setpoint drives the module after it arrived, s (0.01
+    /// to 1): a setpoint asking for longer gets this, counted on the
+    /// module's own clock. With no fresh setpoint the drive stops and the
+    /// steering holds.
+    #[arg(long, value_name = "S", default_value_t = DEFAULT_SETPOINT_LIFETIME_S)]
+    pub max_setpoint_lifetime: f64,
     /// Turn off the module's own failure detectors (steering tracking,
     /// drive stall, drive runaway, sensor dropout). With them on, a
     /// detected failure raises the module's failure flags and latches
@@ -104,23 +112,11 @@ impl Args {
             mass: self.mass,
             passive: self.passive,
         };
-        for (name, v) in [
-            ("--radius", limits.radius),
-            ("--max-speed", limits.max_speed),
-            ("--max-accel", limits.max_accel),
-            ("--max-steer-rate", limits.max_steer_rate),
-            ("--max-drive-force", limits.max_drive_force),
-            ("--mass", limits.mass),
-            ("--state-rate", self.state_rate),
-        ] {
-            anyhow::ensure!(
-                v.is_finite() && v > 0.0,
-                "{name} must be a positive number, got {v}"
-            );
-        }
-        if let Some([lo, hi]) = limits.steer_limits {
-            anyhow::ensure!(lo < hi, "--steer-limits: MIN {lo} must be below MAX {hi}");
-        }
+        // The same ranges the body checks on the wire.
+        limits.check("").map_err(|e| e.map_field(bounds::flag))?;
+        STATE_PERIOD_S
+            .check("--state-rate (as a period)", 1.0 / self.state_rate, "s")?;
+        SETPOINT_LIFETIME_S.check("--max-setpoint-lifetime", self.max_setpoint_lifetime, "s")?;
         if let Some(r) = &self.robot {
             anyhow::ensure!(
                 newheel_schemas::keys::robot_id_allowed(r),
@@ -128,10 +124,14 @@ impl Args {
             );
         }
         let coupling = match (self.robot.clone(), self.mount) {
-            (Some(robot), Some([x, y, yaw])) => Some(Coupling {
-                robot: Some(robot),
-                mount: Mount { x, y, yaw },
-            }),
+            (Some(robot), Some([x, y, yaw])) => {
+                let mount = Mount { x, y, yaw };
+                mount.check("--mount")?;
+                Some(Coupling {
+                    robot: Some(robot),
+                    mount,
+                })
+            }
             _ => None,
         };
         let mut core = WheelCoreConfig::new(
@@ -140,6 +140,7 @@ impl Args {
             limits,
         );
         core.state_period = 1.0 / self.state_rate;
+        core.controller.max_lifetime = self.max_setpoint_lifetime;
         if self.no_detect {
             core.detection = None;
         }
@@ -173,5 +174,24 @@ mod tests {
         // Everything else is the user's.
         assert_eq!(args.zenoh_args().multicast, args.zenoh.multicast);
         assert!(args.to_config().is_ok());
+    }
+
+    #[test]
+    fn out_of_range_flags_are_refused_naming_the_flag() {
+        for (flag, value) in [
+            ("--max-speed", "1e300"),
+            ("--max-speed", "1e-9"),
+            ("--radius", "0"),
+            ("--state-rate", "1e9"),
+            ("--max-setpoint-lifetime", "3600"),
+        ] {
+            let args = Args::try_parse_from(["wheel-agent", "--id", "w1", flag, value]).unwrap();
+            let e = args.to_config().unwrap_err().to_string();
+            assert!(e.contains(flag), "{flag} {value}: {e}");
+        }
+        let args =
+            Args::try_parse_from(["wheel-agent", "--id", "w1", "--robot", "r", "--mount", "1e9,0,0"])
+                .unwrap();
+        assert!(args.to_config().is_err());
     }
 }

@@ -13,8 +13,17 @@
 //! - **Setpoint lifetime** (250 ms by default, HEBI's command lifetime):
 //!   when the last setpoint is older than its lifetime the drive ramps to
 //!   zero and the steering holds where it is, so a wheel never runs away
-//!   when its body vanishes (ros2_controllers PR #1289 behaviour).
+//!   when its body vanishes (ros2_controllers PR #1289 behaviour). The
+//!   wheel owns the limit: a setpoint's own lifetime is clamped to
+//!   [`ControllerConfig::max_lifetime`] (at most 1 s) and counted from its
+//!   arrival on the wheel's clock, never from the sender's stamp.
+//! - **Ordering that forgery cannot poison**: setpoints of one body
+//!   instance are taken in sequence order, but once the newest one has
+//!   expired any valid setpoint starts a new stream, whatever its number;
+//!   a number far ahead ([`MAX_SEQ_JUMP`]) is refused without moving the
+//!   order, so it cannot lock the stream.
 
+use newheel_schemas::bounds::{DEFAULT_SETPOINT_LIFETIME_S, MAX_SEQ_JUMP, SETPOINT_LIFETIME_S};
 use newheel_schemas::{ActuatorCommand, FailureFlags, SensorReading, WheelLimits, WheelSetpoint};
 
 /// Steering errors beyond this, rad, are left to the P term.
@@ -33,8 +42,10 @@ pub struct ControllerConfig {
     pub drive_kp: f64,
     /// Drive I gain, (m/s) per (m/s)·s.
     pub drive_ki: f64,
-    /// Setpoint lifetime used when a setpoint carries none, s.
-    pub default_lifetime: f64,
+    /// The longest a setpoint stays valid after it arrived, s, whatever
+    /// it says: a setpoint that carries no lifetime (0) or a longer one
+    /// gets this. Within [`SETPOINT_LIFETIME_S`].
+    pub max_lifetime: f64,
     /// Scale the drive by cos(steering error).
     pub cosine_scaling: bool,
 }
@@ -46,7 +57,7 @@ impl Default for ControllerConfig {
             steer_ki: 2.0,
             drive_kp: 0.5,
             drive_ki: 2.0,
-            default_lifetime: 0.25,
+            max_lifetime: DEFAULT_SETPOINT_LIFETIME_S,
             cosine_scaling: true,
         }
     }
@@ -67,6 +78,36 @@ pub struct ControlOutput {
     pub steer_error: f64,
     /// The setpoint has expired (or none has arrived): holding.
     pub holding: bool,
+}
+
+/// Why a setpoint was not taken.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum SetpointRefusal {
+    /// A number is not finite.
+    #[error("a field is not a finite number")]
+    NotFinite,
+    /// Not newer than the live setpoint of the same body.
+    #[error("sequence {got} is not after the live setpoint's {live}")]
+    OutOfOrder {
+        /// Its sequence number.
+        got: u64,
+        /// The live one's.
+        live: u64,
+    },
+    /// Implausibly far ahead of the live setpoint.
+    #[error("sequence {got} jumps more than {MAX_SEQ_JUMP} ahead of the live setpoint's {live}")]
+    SeqJump {
+        /// Its sequence number.
+        got: u64,
+        /// The live one's.
+        live: u64,
+    },
+    /// From another body than the live setpoint's.
+    #[error("another body's setpoint while body {live}'s is live")]
+    OtherBody {
+        /// The live setpoint's body.
+        live: newheel_schemas::InstanceId,
+    },
 }
 
 /// The controller of one module.
@@ -109,11 +150,18 @@ impl LocalController {
         self.clear_setpoint();
     }
 
-    /// Takes a new setpoint received at `now` s. While the current one is
-    /// live, setpoints older than it (by sequence number and stamp) are
-    /// ignored; once it has expired any valid setpoint is taken. Returns
-    /// whether it was taken.
-    pub fn set_setpoint(&mut self, sp: WheelSetpoint, now: f64) -> bool {
+    /// Takes a new setpoint received at `now` s (the wheel's clock).
+    ///
+    /// While the current one is live, only a later setpoint of the same
+    /// body is taken: later by sequence number, never by stamp (a sender's
+    /// stamp says nothing the wheel can trust), and not more than
+    /// [`MAX_SEQ_JUMP`] later. Once it has expired, any valid setpoint
+    /// starts a new stream.
+    ///
+    /// # Errors
+    ///
+    /// Why it was not taken; nothing changes then.
+    pub fn set_setpoint(&mut self, sp: WheelSetpoint, now: f64) -> Result<(), SetpointRefusal> {
         let finite = sp.heading.is_finite()
             && sp.speed.is_finite()
             && sp.heading_rate.is_finite()
@@ -121,24 +169,53 @@ impl LocalController {
             && sp.force.is_finite()
             && sp.lifetime.is_finite();
         if !finite {
-            return false;
+            return Err(SetpointRefusal::NotFinite);
         }
         // Fix (restarted body ignored as stale): a restarted body counts its
-        // sequence and its clock from zero again, so its setpoints looked
-        // older than the dead body's last one and were dropped for as long
-        // as the dead body had run. Ordering only matters against a live
+        // sequence from zero again, so its setpoints looked older than the
+        // dead body's last one. Ordering only matters against a live
         // setpoint (a reordered one must not replace a newer one); after
-        // expiry the wheel holds, and the next setpoint, from whichever
-        // body, starts a new stream.
-        if let Some(cur) = self.live_setpoint(now)
-            && sp.seq <= cur.seq
-            && sp.stamp <= cur.stamp
-        {
-            return false;
+        // expiry the wheel holds, and the next setpoint starts a new stream.
+        //
+        // Fix (forged setpoint runaway): a setpoint with seq 2^64-1, stamp
+        // and lifetime 1e300 was taken and, being "newest" for ever, locked
+        // out the body's real ones while it drove the wheel. The lifetime
+        // is now the wheel's own (clamped, from arrival), the stamp plays no
+        // part, and a jump far ahead is refused without moving the order.
+        if let Some(cur) = self.live_setpoint(now) {
+            if sp.body != cur.body {
+                return Err(SetpointRefusal::OtherBody { live: cur.body });
+            }
+            if sp.seq <= cur.seq {
+                return Err(SetpointRefusal::OutOfOrder {
+                    got: sp.seq,
+                    live: cur.seq,
+                });
+            }
+            if sp.seq - cur.seq > MAX_SEQ_JUMP {
+                return Err(SetpointRefusal::SeqJump {
+                    got: sp.seq,
+                    live: cur.seq,
+                });
+            }
         }
         self.setpoint = Some((sp, now));
         self.hold_angle = None;
-        true
+        Ok(())
+    }
+
+    /// How long `sp` stays valid after its arrival, s: its own lifetime,
+    /// never more than the wheel's maximum; the maximum if it says 0.
+    pub fn granted_lifetime(&self, sp: &WheelSetpoint) -> f64 {
+        let max = self
+            .cfg
+            .max_lifetime
+            .clamp(SETPOINT_LIFETIME_S.min, SETPOINT_LIFETIME_S.max);
+        if sp.lifetime > 0.0 {
+            sp.lifetime.min(max)
+        } else {
+            max
+        }
     }
 
     /// Forgets the setpoint (the body changed): drive stops, steering holds.
@@ -153,12 +230,7 @@ impl LocalController {
 
     fn live_setpoint(&self, now: f64) -> Option<WheelSetpoint> {
         let (sp, at) = self.setpoint?;
-        let life = if sp.lifetime > 0.0 {
-            sp.lifetime
-        } else {
-            self.cfg.default_lifetime
-        };
-        (now - at <= life).then_some(sp)
+        (now - at <= self.granted_lifetime(&sp)).then_some(sp)
     }
 
     /// Picks the target steering angle for a body-frame heading.
@@ -298,6 +370,7 @@ mod tests {
     fn sp(seq: u64, heading: f64, speed: f64) -> WheelSetpoint {
         WheelSetpoint {
             instance: newheel_schemas::InstanceId(1),
+            body: newheel_schemas::InstanceId(2),
             seq,
             stamp: seq as f64 * 0.02,
             heading,
@@ -327,7 +400,7 @@ mod tests {
         while t < secs {
             if t >= next_sp && fresh(t) {
                 seq += 1;
-                c.set_setpoint(sp(seq, target.0, target.1), t);
+                let _ = c.set_setpoint(sp(seq, target.0, target.1), t);
                 next_sp += 0.02;
             } else if t >= next_sp {
                 next_sp += 0.02;
@@ -352,14 +425,14 @@ mod tests {
         let mut t = 0.0;
         for k in 1..=50 {
             t = k as f64 * 0.02;
-            c.set_setpoint(sp(k, 0.0, 0.6), t);
+            let _ = c.set_setpoint(sp(k, 0.0, 0.6), t);
             let out = c.step(t, &hw.read(t), &FailureFlags::HEALTHY);
             hw.write(&LocalController::command(&out, k, t), t);
         }
         let before = c.last_drive;
         assert!(before > 0.55, "{before}");
         // The stop arrives at the instant of the last step (dt = 0).
-        c.set_setpoint(sp(51, 0.0, 0.0), t);
+        let _ = c.set_setpoint(sp(51, 0.0, 0.0), t);
         let out = c.step(t, &hw.read(t), &FailureFlags::HEALTHY);
         assert_abs_diff_eq!(out.drive_speed, before, epsilon = 1e-12);
         let out = c.step(t + 0.02, &hw.read(t + 0.02), &FailureFlags::HEALTHY);
@@ -392,14 +465,83 @@ mod tests {
     #[test]
     fn restarted_body_is_not_ignored_as_stale_after_expiry() {
         let mut c = LocalController::new(ControllerConfig::default(), WheelLimits::default(), 0.0);
-        assert!(c.set_setpoint(sp(5000, 0.0, 0.5), 100.0));
+        assert!(c.set_setpoint(sp(5000, 0.0, 0.5), 100.0).is_ok());
         // While it is live, an older setpoint is still refused.
-        assert!(!c.set_setpoint(sp(4999, 0.0, 0.5), 100.1));
+        assert!(c.set_setpoint(sp(4999, 0.0, 0.5), 100.1).is_err());
         // Expired (lifetime 0.25 s): a new body's first setpoints are taken.
-        assert!(c.set_setpoint(sp(1, 0.0, 0.3), 100.3));
+        assert!(c.set_setpoint(sp(1, 0.0, 0.3), 100.3).is_ok());
         assert_eq!(c.setpoint_seq(), 1);
-        assert!(c.set_setpoint(sp(2, 0.0, 0.3), 100.32));
+        assert!(c.set_setpoint(sp(2, 0.0, 0.3), 100.32).is_ok());
         assert_eq!(c.setpoint_seq(), 2);
+    }
+
+    /// Regression (forged setpoint runaway): three forged setpoints with
+    /// seq = 2^64 - 1, a huge stamp and a long lifetime drove the wheel for
+    /// good and locked out the body. Now the far jump is refused while the
+    /// body's stream is live, and even a forgery taken after a gap lives
+    /// only the wheel's own lifetime, after which the body's next setpoint
+    /// is taken whatever its number.
+    #[test]
+    fn forged_setpoint_runaway_cannot_outlive_the_wheels_lifetime() {
+        let mut c = LocalController::new(ControllerConfig::default(), WheelLimits::default(), 0.0);
+        assert!(c.set_setpoint(sp(10, 0.0, 0.1), 0.0).is_ok());
+        let mut forged = sp(u64::MAX, 0.0, 0.6);
+        forged.stamp = 1e9;
+        forged.lifetime = 1.0;
+        assert!(matches!(
+            c.set_setpoint(forged, 0.01),
+            Err(SetpointRefusal::SeqJump { .. })
+        ));
+        // The body's stream goes on.
+        assert!(c.set_setpoint(sp(11, 0.0, 0.1), 0.02).is_ok());
+        // After a gap (the stream expired) a forgery is taken...
+        assert!(c.set_setpoint(forged, 1.0).is_ok());
+        assert_eq!(c.granted_lifetime(&forged), 0.25, "clamped to the wheel's maximum");
+        // ...but the wheel holds once the wheel's lifetime has passed...
+        let s = SensorReading::default();
+        assert!(!c.step(1.2, &s, &FailureFlags::HEALTHY).holding);
+        assert!(c.step(1.26, &s, &FailureFlags::HEALTHY).holding);
+        // ...and the body's next setpoint is taken.
+        assert!(c.set_setpoint(sp(12, 0.0, 0.1), 1.27).is_ok());
+        assert_eq!(c.setpoint_seq(), 12);
+    }
+
+    /// Regression (lifetime bound): `--setpoint-lifetime 3600` was
+    /// accepted and wheels drove on after their body was killed. The
+    /// wheel grants at most its own maximum, counted from arrival.
+    #[test]
+    fn lifetime_bound_is_the_wheels_own_counted_from_arrival() {
+        let mut cfg = ControllerConfig::default();
+        cfg.max_lifetime = 0.5;
+        let c = LocalController::new(cfg, WheelLimits::default(), 0.0);
+        let mut s = sp(1, 0.0, 0.5);
+        s.lifetime = 3600.0;
+        assert_eq!(c.granted_lifetime(&s), 0.5);
+        s.lifetime = 0.1;
+        assert_eq!(c.granted_lifetime(&s), 0.1);
+        s.lifetime = 0.0;
+        assert_eq!(c.granted_lifetime(&s), 0.5, "none given: the maximum");
+        cfg.max_lifetime = 1e6;
+        let c = LocalController::new(cfg, WheelLimits::default(), 0.0);
+        assert_eq!(c.granted_lifetime(&s), SETPOINT_LIFETIME_S.max, "never over 1 s");
+        // A stamp from the far future or past changes nothing.
+        let mut c = LocalController::new(ControllerConfig::default(), WheelLimits::default(), 0.0);
+        let mut late = sp(1, 0.0, 0.5);
+        late.stamp = -1e6;
+        assert!(c.set_setpoint(late, 5.0).is_ok());
+        assert!(!c.step(5.2, &SensorReading::default(), &FailureFlags::HEALTHY).holding);
+    }
+
+    #[test]
+    fn a_setpoint_from_another_body_is_refused_while_one_is_live() {
+        let mut c = LocalController::new(ControllerConfig::default(), WheelLimits::default(), 0.0);
+        assert!(c.set_setpoint(sp(5, 0.0, 0.1), 0.0).is_ok());
+        let mut other = sp(6, 0.0, 0.1);
+        other.body = newheel_schemas::InstanceId(99);
+        assert!(matches!(
+            c.set_setpoint(other, 0.01),
+            Err(SetpointRefusal::OtherBody { .. })
+        ));
     }
 
     #[test]
@@ -436,7 +578,7 @@ mod tests {
         // Drive a while, so the integrator holds something.
         let mut t = 0.0;
         for k in 0..100 {
-            c.set_setpoint(sp(k, 0.0, 0.5), t);
+            let _ = c.set_setpoint(sp(k, 0.0, 0.5), t);
             let s = SensorReading {
                 wheel_speed: 0.45,
                 ..SensorReading::default()
@@ -447,7 +589,7 @@ mod tests {
         // Now zero speed, with the wheel still creeping backwards.
         let mut last = f64::NAN;
         for k in 100..400 {
-            c.set_setpoint(sp(k, 1.0, 0.0), t);
+            let _ = c.set_setpoint(sp(k, 1.0, 0.0), t);
             let s = SensorReading {
                 wheel_speed: -0.003,
                 ..SensorReading::default()
@@ -462,7 +604,7 @@ mod tests {
     fn continuous_rotation_takes_the_short_way() {
         let limits = WheelLimits::default();
         let mut c = LocalController::new(ControllerConfig::default(), limits, 0.0);
-        c.set_setpoint(sp(1, -3.0, 0.0), 0.0);
+        let _ = c.set_setpoint(sp(1, -3.0, 0.0), 0.0);
         let s = SensorReading {
             steer_angle: 3.0,
             ..SensorReading::default()
@@ -480,16 +622,16 @@ mod tests {
     #[test]
     fn stale_or_non_finite_setpoints_are_ignored() {
         let mut c = LocalController::new(ControllerConfig::default(), WheelLimits::default(), 0.0);
-        assert!(c.set_setpoint(sp(5, 0.1, 0.1), 0.0));
-        assert!(!c.set_setpoint(sp(4, 0.1, 0.1), 0.01));
-        assert!(!c.set_setpoint(sp(6, f64::NAN, 0.1), 0.02));
+        assert!(c.set_setpoint(sp(5, 0.1, 0.1), 0.0).is_ok());
+        assert!(c.set_setpoint(sp(4, 0.1, 0.1), 0.01).is_err());
+        assert!(c.set_setpoint(sp(6, f64::NAN, 0.1), 0.02).is_err());
         assert_eq!(c.setpoint_seq(), 5);
     }
 
     #[test]
     fn failed_actuators_do_not_move() {
         let mut c = LocalController::new(ControllerConfig::default(), WheelLimits::default(), 0.0);
-        c.set_setpoint(sp(1, 1.0, 0.5), 0.0);
+        let _ = c.set_setpoint(sp(1, 1.0, 0.5), 0.0);
         let f = FailureFlags {
             steer_failed: true,
             steer_angle: 0.0,

@@ -2,13 +2,16 @@
 //! actions out, time passed in. The Zenoh shell ([`crate::agent`]) and the
 //! simulator's fast mode both drive it.
 
+use std::collections::BTreeSet;
+
+use newheel_edge::refusals::RefusalLog;
 use newheel_schemas::{
     ActuatorCommand, Coupling, Detection, Detector, FailureFlags, FailureKind, InstanceId,
     PROTOCOL_VERSION, RobotId, SensorReading, WheelId, WheelInfo, WheelLimits, WheelSetpoint,
     WheelState,
 };
 
-use crate::controller::{ControlOutput, ControllerConfig, LocalController};
+use crate::controller::{ControlOutput, ControllerConfig, LocalController, SetpointRefusal};
 use crate::detect::{DetectorConfig, Detectors, Inputs};
 
 /// Default state period: 50 Hz.
@@ -51,6 +54,13 @@ impl WheelCoreConfig {
 pub enum WheelEvent {
     /// A setpoint from the body, received at the event's time.
     Setpoint(WheelSetpoint),
+    /// A body agent's liveliness token for the robot the module is
+    /// coupled to appeared. The wheel follows the oldest live body (the
+    /// lowest instance id, the one the body election keeps).
+    BodyAlive(InstanceId),
+    /// That token vanished: the wheel stops driving at once if it was the
+    /// body it followed.
+    BodyGone(InstanceId),
     /// The hardware reports a (new) coupling.
     Coupling(Coupling),
     /// A sensor reading: run a control step. Also the periodic tick.
@@ -86,6 +96,33 @@ pub enum WheelAction {
         /// The state.
         state: WheelState,
     },
+    /// Something worth a warning (refusals, rate-limited).
+    Warn(String),
+}
+
+/// Why the core did not pass a setpoint to its controller.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum Refused {
+    /// Addressed to another process of this wheel id.
+    #[error("addressed to instance {0}, not this one")]
+    OtherInstance(InstanceId),
+    /// The module is not coupled to a robot.
+    #[error("the module is not coupled to a robot")]
+    Uncoupled,
+    /// No body token of the robot has been seen.
+    #[error("from body {0}, but no body agent of the robot is alive")]
+    NoBody(InstanceId),
+    /// From a body other than the one the wheel follows.
+    #[error("from body {got}, but the wheel follows body {follows}")]
+    OtherBody {
+        /// Who sent it.
+        got: InstanceId,
+        /// Whom the wheel follows.
+        follows: InstanceId,
+    },
+    /// The controller refused it.
+    #[error("{0}")]
+    Controller(#[from] SetpointRefusal),
 }
 
 /// The wheel agent's state machine.
@@ -109,6 +146,11 @@ pub struct WheelCore {
     state_seq: u64,
     last_sensors: Option<SensorReading>,
     last_output: ControlOutput,
+    /// Live body tokens of the robot the module is coupled to.
+    bodies: BTreeSet<InstanceId>,
+    /// Setpoints refused since the start.
+    refused: u64,
+    refusal_log: RefusalLog,
 }
 
 impl WheelCore {
@@ -132,7 +174,41 @@ impl WheelCore {
             state_seq: 0,
             last_sensors: None,
             last_output: ControlOutput::default(),
+            bodies: BTreeSet::new(),
+            refused: 0,
+            refusal_log: RefusalLog::new(),
         }
+    }
+
+    /// The body instance the wheel follows: the oldest live one.
+    pub fn followed_body(&self) -> Option<InstanceId> {
+        self.bodies.first().copied()
+    }
+
+    /// Setpoints refused since the start.
+    pub fn refused(&self) -> u64 {
+        self.refused
+    }
+
+    /// Checks who a setpoint is from, then hands it to the controller.
+    fn take_setpoint(&mut self, sp: WheelSetpoint, now: f64) -> Result<(), Refused> {
+        if sp.instance != self.cfg.instance {
+            return Err(Refused::OtherInstance(sp.instance));
+        }
+        if self.robot().is_none() {
+            return Err(Refused::Uncoupled);
+        }
+        match self.followed_body() {
+            None => return Err(Refused::NoBody(sp.body)),
+            Some(b) if b != sp.body => {
+                return Err(Refused::OtherBody {
+                    got: sp.body,
+                    follows: b,
+                });
+            }
+            Some(_) => {}
+        }
+        Ok(self.controller.set_setpoint(sp, now)?)
     }
 
     /// The module id.
@@ -181,19 +257,43 @@ impl WheelCore {
     pub fn handle(&mut self, now: f64, event: WheelEvent, out: &mut Vec<WheelAction>) {
         self.now = now;
         match event {
-            WheelEvent::Setpoint(sp) => {
-                if sp.instance == self.cfg.instance
-                    && self.robot().is_some()
-                    && self.controller.set_setpoint(sp, now)
-                {
+            WheelEvent::Setpoint(sp) => match self.take_setpoint(sp, now) {
+                Ok(()) => {
                     // Apply at once rather than at the next tick.
                     if let Some(s) = self.last_sensors {
                         self.control(now, &s, out);
                     }
                 }
+                Err(why) => {
+                    self.refused = self.refused.saturating_add(1);
+                    if let Some(line) = self.refusal_log.note(now, "setpoints", why) {
+                        out.push(WheelAction::Warn(format!("{}: {line}", self.cfg.id)));
+                    }
+                }
+            },
+            WheelEvent::BodyAlive(b) => {
+                if self.bodies.insert(b) && self.followed_body() == Some(b) && self.bodies.len() > 1
+                {
+                    out.push(WheelAction::Warn(format!(
+                        "{}: two body agents for one robot; following the older, {b}",
+                        self.cfg.id
+                    )));
+                    self.controller.clear_setpoint();
+                }
+            }
+            WheelEvent::BodyGone(b) => {
+                let followed = self.followed_body() == Some(b);
+                self.bodies.remove(&b);
+                if followed {
+                    // Its body is gone: stop now, not a lifetime later.
+                    self.controller.clear_setpoint();
+                }
             }
             WheelEvent::Coupling(c) => self.couple(c, out),
             WheelEvent::Sensors(s) => {
+                for line in self.refusal_log.flush(now) {
+                    out.push(WheelAction::Warn(format!("{}: {line}", self.cfg.id)));
+                }
                 self.detect(now, &s);
                 self.update_failures(&s, out);
                 self.last_sensors = Some(s);
@@ -269,6 +369,10 @@ impl WheelCore {
         }
         let old_robot = self.robot().cloned();
         let same_robot = old_robot.is_some() && old_robot == c.robot;
+        if !same_robot {
+            // Another robot's bodies: the shell subscribes anew on join.
+            self.bodies.clear();
+        }
         self.controller.set_mount_yaw(c.mount.yaw);
         self.coupling = Some(c);
         self.info_rev = self.info_rev.wrapping_add(1);
@@ -378,6 +482,7 @@ impl WheelCore {
                     holding: o.holding,
                     failures: self.failures,
                     info_rev: self.info_rev,
+                    refused: self.refused,
                 },
             });
         }
@@ -436,15 +541,76 @@ mod tests {
         assert!(c.info().is_none());
     }
 
+    fn setpoint(seq: u64, body: u64) -> WheelSetpoint {
+        WheelSetpoint {
+            instance: InstanceId(7),
+            body: InstanceId(body),
+            seq,
+            stamp: 0.0,
+            heading: 0.0,
+            speed: 0.5,
+            heading_rate: 0.0,
+            accel: 0.0,
+            force: 0.0,
+            lifetime: 0.25,
+        }
+    }
+
+    fn driving(out: &[WheelAction]) -> bool {
+        out.iter()
+            .any(|a| matches!(a, WheelAction::Actuate(cmd) if cmd.drive_speed > 0.0))
+    }
+
+    /// Regression (forged setpoint runaway, binding): setpoints carrying
+    /// the wheel's instance id from anyone were followed. Now only the
+    /// body whose token the wheel sees for its robot (the oldest) drives
+    /// it; the rest are refused, counted and logged once.
+    #[test]
+    fn only_the_coupled_body_drives_the_wheel() {
+        let mut c = core();
+        let mut out = Vec::new();
+        let mut all = Vec::new();
+        c.handle(0.0, WheelEvent::Coupling(coupling("a", 0.3)), &mut out);
+        c.handle(0.0, WheelEvent::Sensors(SensorReading::default()), &mut out);
+        out.clear();
+        c.handle(0.01, WheelEvent::Setpoint(setpoint(1, 5)), &mut out);
+        assert!(!driving(&out), "no body seen yet");
+        c.handle(0.02, WheelEvent::BodyAlive(InstanceId(5)), &mut out);
+        all.append(&mut out);
+        c.handle(0.03, WheelEvent::Setpoint(setpoint(1, 9)), &mut out);
+        assert!(!driving(&out), "a body the wheel does not follow");
+        all.append(&mut out);
+        c.handle(0.04, WheelEvent::Setpoint(setpoint(2, 5)), &mut out);
+        assert!(driving(&out));
+        all.append(&mut out);
+        assert_eq!(c.refused(), 2);
+        let warns = all
+            .iter()
+            .filter(|a| matches!(a, WheelAction::Warn(_)))
+            .count();
+        assert_eq!(warns, 1, "one line, then rate-limited: {all:?}");
+        // Its body vanishes: the wheel holds at once.
+        out.clear();
+        c.handle(0.05, WheelEvent::BodyGone(InstanceId(5)), &mut out);
+        c.handle(0.06, WheelEvent::Sensors(SensorReading::default()), &mut out);
+        let state = out.iter().find_map(|a| match a {
+            WheelAction::PublishState { state, .. } => Some(*state),
+            _ => None,
+        });
+        assert!(state.is_some_and(|s| s.holding && s.refused == 2), "{state:?}");
+    }
+
     #[test]
     fn a_setpoint_is_applied_at_once() {
         let mut c = core();
         let mut out = Vec::new();
         c.handle(0.0, WheelEvent::Coupling(coupling("a", 0.3)), &mut out);
+        c.handle(0.0, WheelEvent::BodyAlive(InstanceId(3)), &mut out);
         c.handle(0.0, WheelEvent::Sensors(SensorReading::default()), &mut out);
         out.clear();
         let sp = WheelSetpoint {
             instance: InstanceId(7),
+            body: InstanceId(3),
             seq: 1,
             stamp: 0.0,
             heading: 0.0,

@@ -39,12 +39,7 @@ pub struct RobotsArgs {
 /// The robot id in a body agent's liveliness key
 /// `newheel/<robot>/body/<instance>`; `None` for any other key.
 pub fn parse_body_key(key: &str) -> Option<RobotId> {
-    let mut it = key.split('/');
-    let (root, robot, body, instance) = (it.next()?, it.next()?, it.next()?, it.next()?);
-    if it.next().is_some() || root != keys::ROOT || body != "body" || instance.is_empty() {
-        return None;
-    }
-    RobotId::new(robot).ok()
+    keys::parse_body_alive(key).map(|(robot, _)| robot)
 }
 
 /// The robots whose body agents hold a liveliness token, sorted, each once

@@ -113,6 +113,8 @@ pub fn sample_status(id: &str) -> RobotStatus {
             message: "steering motor stalled; switching to ackermann".into(),
             detection: None,
         }],
+        instance: newheel_schemas::InstanceId(0x2a),
+        refused: newheel_schemas::Refusals::default(),
     }
 }
 

@@ -32,19 +32,26 @@
 //!      largest, instead of 2 (see [`REAL_TIME_QUEUE_BATCHES`]);
 //!    - `open/return_conditions/connect_scouted`: false when
 //!      [`ZenohArgs::open_at_once`] is set (the wheel agent);
-//!    - `adminspace`: enabled, read-only, so that
-//!      [`listening_locators`](super::listening_locators) can read the real
-//!      listening port back.
+//!    - `adminspace/enabled`: false unless `--admin-space` (Zenoh's own
+//!      default too): the admin space tells anyone who asks a session's
+//!      peers, links and configuration.
 //!
-//!    With a config file, one default still applies: if the file leaves
+//!    With a config file, two defaults still apply: if the file leaves
 //!    `listen/endpoints` at Zenoh's built-in value (`tcp/[::]:7447` for
 //!    routers, `tcp/[::]:0` for peers, i.e. every interface), it is replaced
-//!    by the loopback defaults above.
-//! 3. The explicit flags: `--mode`, `--connect`, `--listen`.
-//! 4. `scouting/multicast/enabled`, always set from `--multicast` (false by
+//!    by the loopback defaults above; if it leaves
+//!    `transport/link/rx/max_message_size` at Zenoh's 1 GiB, it becomes
+//!    [`MAX_MESSAGE_BYTES`].
+//! 3. `transport/link/rx/max_message_size`: [`MAX_MESSAGE_BYTES`] (1 MiB)
+//!    instead of Zenoh's 1 GiB, so that the transport drops an oversized
+//!    message before buffering it (a 400 MB query stalled a body for
+//!    600 ms and cost it its wheels).
+//! 4. The explicit flags: `--mode`, `--connect`, `--listen`,
+//!    `--admin-space`.
+//! 5. `scouting/multicast/enabled`, always set from `--multicast` (false by
 //!    default), even over a config file: Zenoh's own default is `true`,
 //!    which a file that does not mention scouting would silently inherit.
-//! 5. The raw `--cfg KEY:VALUE` overrides, in the order given. They are the
+//! 6. The raw `--cfg KEY:VALUE` overrides, in the order given. They are the
 //!    escape hatch and win over everything, multicast included.
 //!
 //! # Why gossip stays on
@@ -78,6 +85,13 @@ pub const DEFAULT_ROUTER_ENDPOINT: &str = "tcp/127.0.0.1:7447";
 /// one burst per tick on one link, and with 2 batches Zenoh dropped some
 /// of them whenever its transmit task was more than 1 ms behind.
 pub const REAL_TIME_QUEUE_BATCHES: usize = 16;
+
+/// The largest message the transport reassembles, bytes: 1 MiB (Zenoh's
+/// default is 1 GiB). newheel's own messages are at most 64 KiB
+/// ([`newheel_schemas::MAX_PAYLOAD_BYTES`]); anything bigger is dropped
+/// fragment by fragment as it arrives, never buffered whole, and the link
+/// stays up.
+pub const MAX_MESSAGE_BYTES: usize = 1 << 20;
 
 /// The endpoint a peer listens on when nothing else is said: an ephemeral
 /// port chosen by the OS, on the loopback interface only.
@@ -174,6 +188,15 @@ pub struct ZenohArgs {
     #[arg(long = "multicast")]
     pub multicast: bool,
 
+    /// Answer queries on Zenoh's admin space (`@/**`), read-only
+    /// [default: off].
+    ///
+    /// The admin space tells anyone who can reach the session its peers,
+    /// links, routes and configuration. Turn it on to inspect a session
+    /// with Zenoh's tools; a config file can enable it too.
+    #[arg(long = "admin-space")]
+    pub admin_space: bool,
+
     /// A raw Zenoh configuration override, KEY:VALUE (repeatable).
     ///
     /// KEY is a configuration path and VALUE a JSON5 value of the type that
@@ -204,8 +227,9 @@ pub struct ZenohArgs {
 
 impl ZenohArgs {
     /// Arguments for tests: a peer that listens on `tcp/127.0.0.1:0` if
-    /// `listen` is true, connects to `connect` and nothing else (no default
-    /// endpoint), multicast off.
+    /// `listen` is true (with the admin space on, read-only, so the port
+    /// can be read back), connects to `connect` and nothing else (no
+    /// default endpoint), multicast off.
     pub fn loopback_test(listen: bool, connect: Vec<String>) -> Self {
         Self {
             mode: Some(Mode::Peer),
@@ -215,6 +239,7 @@ impl ZenohArgs {
             } else {
                 Vec::new()
             },
+            admin_space: listen,
             no_default_endpoints: true,
             ..Self::default()
         }
@@ -248,6 +273,7 @@ impl ZenohArgs {
         } else {
             self.apply_defaults(&mut config)?;
         }
+        cap_message_size(&mut config)?;
 
         if let Some(mode) = self.mode {
             insert(&mut config, "mode", &json_string(mode.as_str()))?;
@@ -257,6 +283,14 @@ impl ZenohArgs {
         }
         if !self.listen.is_empty() {
             insert(&mut config, "listen/endpoints", &json_list(&self.listen))?;
+        }
+        if self.admin_space {
+            insert(&mut config, "adminspace/enabled", "true")?;
+            insert(
+                &mut config,
+                "adminspace/permissions",
+                "{ read: true, write: false }",
+            )?;
         }
 
         let multicast = if self.multicast { "true" } else { "false" };
@@ -343,12 +377,7 @@ impl ZenohArgs {
             insert(config, "open/return_conditions/connect_scouted", "false")?;
         }
 
-        insert(config, "adminspace/enabled", "true")?;
-        insert(
-            config,
-            "adminspace/permissions",
-            "{ read: true, write: false }",
-        )?;
+        insert(config, "adminspace/enabled", "false")?;
         Ok(())
     }
 
@@ -377,6 +406,18 @@ impl ZenohArgs {
         }
         Ok(())
     }
+}
+
+/// Caps the transport's reassembly buffer at [`MAX_MESSAGE_BYTES`] unless
+/// the configuration already chose something other than Zenoh's default.
+fn cap_message_size(config: &mut Config) -> Result<(), NetError> {
+    const KEY: &str = "transport/link/rx/max_message_size";
+    let ours = config.get_json(KEY).ok();
+    let zenohs = Config::default().get_json(KEY).ok();
+    if ours.is_none() || ours == zenohs {
+        insert(config, KEY, &MAX_MESSAGE_BYTES.to_string())?;
+    }
+    Ok(())
 }
 
 /// `config.insert_json5(key, value)`, with the key and value kept in the
@@ -477,8 +518,11 @@ mod tests {
         assert_eq!(get(&config, "scouting/multicast/enabled"), false);
         assert_eq!(get(&config, "scouting/gossip/enabled"), true);
         assert_eq!(get(&config, "scouting/gossip/multihop"), false);
-        assert_eq!(get(&config, "adminspace/enabled"), true);
-        assert_eq!(get(&config, "adminspace/permissions/write"), false);
+        assert_eq!(get(&config, "adminspace/enabled"), false);
+        assert_eq!(
+            get(&config, "transport/link/rx/max_message_size"),
+            MAX_MESSAGE_BYTES
+        );
         assert_eq!(get(&config, "connect/exit_on_failure/peer"), false);
         assert_eq!(get(&config, "connect/timeout_ms/peer"), -1);
         assert_eq!(
@@ -491,6 +535,42 @@ mod tests {
             get(&config, "open/return_conditions/connect_scouted"),
             false
         );
+    }
+
+    /// Regression (admin space answers in the default setup): `@/**`
+    /// told anyone on the network a session's peers and configuration.
+    /// Off unless asked for, read-only when on.
+    #[test]
+    fn admin_space_is_off_by_default_and_read_only_when_asked_for() {
+        assert_eq!(get(&parse(&[]).to_config().unwrap(), "adminspace/enabled"), false);
+        let on = parse(&["--admin-space"]).to_config().unwrap();
+        assert_eq!(get(&on, "adminspace/enabled"), true);
+        assert_eq!(get(&on, "adminspace/permissions/write"), false);
+    }
+
+    /// Regression (one big payload stalls the body): Zenoh reassembled a
+    /// 400 MB query before newheel's 64 KiB check saw it. The transport
+    /// now drops anything over 1 MiB, with a config file too unless the
+    /// file chose its own size.
+    #[test]
+    fn oversized_messages_are_dropped_by_the_transport() {
+        let key = "transport/link/rx/max_message_size";
+        assert_eq!(get(&parse(&[]).to_config().unwrap(), key), MAX_MESSAGE_BYTES);
+        let dir = std::env::temp_dir().join(format!("newheel-msgsize-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let plain = dir.join("plain.json5");
+        std::fs::write(&plain, "{ mode: \"peer\" }").unwrap();
+        let c = parse(&["-c", plain.to_str().unwrap()]).to_config().unwrap();
+        assert_eq!(get(&c, key), MAX_MESSAGE_BYTES);
+        let own = dir.join("own.json5");
+        std::fs::write(
+            &own,
+            "{ transport: { link: { rx: { max_message_size: 4096 } } } }",
+        )
+        .unwrap();
+        let c = parse(&["-c", own.to_str().unwrap()]).to_config().unwrap();
+        assert_eq!(get(&c, key), 4096);
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     /// The fleet's missing setpoints: Zenoh's 2-batch real-time queue

@@ -28,7 +28,7 @@ use zenoh::bytes::{Encoding, ZBytes};
 use zenoh::query::{Parameters, Query};
 use zenoh::sample::{Sample, SampleKind};
 
-use newheel_schemas::{MAX_PAYLOAD_BYTES, WireFormat, decode, encode};
+use newheel_schemas::{MAX_PAYLOAD_BYTES, Validate, WireFormat, decode, encode};
 
 use super::NetError;
 
@@ -88,7 +88,7 @@ pub fn encode_payload<T: Serialize>(
 /// [`NetError::PayloadTooLarge`] before copying anything if the payload
 /// exceeds [`MAX_PAYLOAD_BYTES`]; [`NetError::Codec`] if it does not
 /// decode.
-pub fn decode_payload<T: DeserializeOwned>(
+pub fn decode_payload<T: DeserializeOwned + Validate>(
     payload: &ZBytes,
     encoding: &Encoding,
 ) -> Result<T, NetError> {
@@ -108,7 +108,7 @@ pub fn decode_payload<T: DeserializeOwned>(
 ///
 /// [`NetError::Deleted`] for a delete sample (it has no payload);
 /// otherwise those of [`decode_payload`].
-pub fn decode_sample<T: DeserializeOwned>(sample: &Sample) -> Result<T, NetError> {
+pub fn decode_sample<T: DeserializeOwned + Validate>(sample: &Sample) -> Result<T, NetError> {
     if sample.kind() == SampleKind::Delete {
         return Err(NetError::Deleted {
             key: sample.key_expr().to_string(),
@@ -123,7 +123,7 @@ pub fn decode_sample<T: DeserializeOwned>(sample: &Sample) -> Result<T, NetError
 /// # Errors
 ///
 /// Those of [`decode_payload`].
-pub fn decode_query<T: DeserializeOwned>(query: &Query) -> Result<Option<T>, NetError> {
+pub fn decode_query<T: DeserializeOwned + Validate>(query: &Query) -> Result<Option<T>, NetError> {
     match query.payload() {
         None => Ok(None),
         Some(payload) => {

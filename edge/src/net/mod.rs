@@ -37,13 +37,17 @@ use std::path::PathBuf;
 
 use newheel_schemas::{CodecError, MAX_PAYLOAD_BYTES};
 
-pub use args::{DEFAULT_PEER_LISTEN_ENDPOINT, DEFAULT_ROUTER_ENDPOINT, Mode, ZenohArgs};
+pub use args::{
+    DEFAULT_PEER_LISTEN_ENDPOINT, DEFAULT_ROUTER_ENDPOINT, MAX_MESSAGE_BYTES, Mode, ZenohArgs,
+};
 pub use codec::{
     decode_payload, decode_query, decode_sample, encode_payload, encoding_for, format_of,
     parameters_want_json, query_wants_json, reply_format,
 };
 pub use logging::init_logging;
-pub use session::{listening_locators, open_session, open_with_config, run_agent};
+pub use session::{
+    listening_locators, open_listening, open_session, open_with_config, run_agent,
+};
 
 /// A per-process instance id (for liveliness keys): the start time in
 /// milliseconds since the Unix epoch in the top 48 bits and 16 random bits
@@ -116,10 +120,11 @@ pub enum NetError {
         source: zenoh::Error,
     },
     /// Nothing answered on the session's admin space, so its listening
-    /// locators are unknown; `adminspace/enabled` must be true.
+    /// locators are unknown; `adminspace/enabled` must be true
+    /// (`--admin-space`).
     #[error(
         "the admin space of Zenoh session {zid} did not answer; \
-         is adminspace/enabled false in the config?"
+         it is off unless --admin-space (or adminspace/enabled in a config file)"
     )]
     NoAdminSpace {
         /// The session's Zenoh id.

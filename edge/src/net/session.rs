@@ -6,8 +6,10 @@
 //! listening locators (for instance the port the OS picked for
 //! `tcp/127.0.0.1:0`) is the session's own *admin space*: a `get` on
 //! `@/<zid>/<mode>` returns a JSON document whose `"locators"` field lists
-//! them. [`ZenohArgs::to_config`] enables the admin space (read-only) by
-//! default for this reason.
+//! them. The admin space is off by default (it answers anyone), so
+//! [`listening_locators`] needs `--admin-space` ([`ZenohArgs::loopback_test`]
+//! turns it on for tests that listen); [`open_listening`] instead picks a
+//! free port before opening, for programs that must not expose it.
 
 use std::time::Duration;
 
@@ -59,6 +61,55 @@ pub async fn open_with_config(config: Config) -> Result<Session, NetError> {
             listen,
             source,
         }),
+    }
+}
+
+/// How many free ports [`open_listening`] tries.
+const LISTEN_ATTEMPTS: u32 = 5;
+
+/// Opens a session that listens on the one endpoint in `args.listen`,
+/// and returns it with the endpoint it really listens on. A TCP port of
+/// 0 is resolved before opening: the OS is asked for a free loopback port
+/// (bind, read, release), because reading a chosen port back would need
+/// the admin space. A port taken in the meantime is retried with another,
+/// up to five times.
+///
+/// # Errors
+///
+/// [`NetError::Open`] from the last attempt.
+pub async fn open_listening(args: &ZenohArgs) -> Result<(Session, String), NetError> {
+    let endpoint = args
+        .listen
+        .first()
+        .cloned()
+        .unwrap_or_else(|| super::DEFAULT_PEER_LISTEN_ENDPOINT.to_owned());
+    let ephemeral = endpoint
+        .strip_prefix("tcp/")
+        .and_then(|a| a.rsplit_once(':'))
+        .filter(|(_, port)| *port == "0")
+        .map(|(host, _)| host.to_owned());
+    let Some(host) = ephemeral else {
+        return Ok((open_session(args).await?, endpoint));
+    };
+    let mut attempt = 1;
+    loop {
+        let port = std::net::TcpListener::bind((host.as_str(), 0))
+            .and_then(|l| l.local_addr())
+            .map(|a| a.port())
+            .unwrap_or(0);
+        let concrete = format!("tcp/{host}:{port}");
+        let try_args = ZenohArgs {
+            listen: vec![concrete.clone()],
+            ..args.clone()
+        };
+        match open_session(&try_args).await {
+            Ok(s) => return Ok((s, concrete)),
+            Err(e) if attempt >= LISTEN_ATTEMPTS || port == 0 => return Err(e),
+            Err(e) => {
+                tracing::debug!("{concrete} was taken ({e}); trying another port");
+                attempt += 1;
+            }
+        }
     }
 }
 
@@ -185,13 +236,11 @@ mod tests {
         let port: u16 = tcp.rsplit(':').next().unwrap().parse().unwrap();
         assert_ne!(port, 0, "{tcp}");
 
-        let b = timeout(
-            STEP,
-            open_session(&ZenohArgs::loopback_test(false, vec![tcp.clone()])),
-        )
-        .await
-        .unwrap()
-        .unwrap();
+        let b_args = ZenohArgs {
+            admin_space: true,
+            ..ZenohArgs::loopback_test(false, vec![tcp.clone()])
+        };
+        let b = timeout(STEP, open_session(&b_args)).await.unwrap().unwrap();
         assert!(
             timeout(STEP, listening_locators(&b))
                 .await
@@ -269,6 +318,54 @@ mod tests {
         assert_eq!(decode_sample::<Twist2>(&answer).unwrap(), twist());
         serve.abort();
 
+        timeout(STEP, b.close()).await.unwrap().unwrap();
+        timeout(STEP, a.close()).await.unwrap().unwrap();
+    }
+
+    /// Regression (admin space answers in the default setup): a peer's
+    /// `@/**` told any other peer its links and configuration. By default
+    /// nothing answers there now, and `open_listening` still learns its
+    /// port.
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn admin_space_is_silent_by_default_and_open_listening_finds_its_port() {
+        let args = ZenohArgs {
+            admin_space: false,
+            ..ZenohArgs::loopback_test(true, vec![])
+        };
+        let (a, endpoint) = timeout(STEP, open_listening(&args)).await.unwrap().unwrap();
+        assert!(endpoint.starts_with("tcp/127.0.0.1:"), "{endpoint}");
+        assert!(!endpoint.ends_with(":0"), "{endpoint}");
+        let b_args = ZenohArgs {
+            admin_space: true,
+            ..ZenohArgs::loopback_test(false, vec![endpoint.clone()])
+        };
+        let b = timeout(STEP, open_session(&b_args)).await.unwrap().unwrap();
+        // b reaches a (its own admin space answers b's local query)...
+        let a_zid = a.zid();
+        timeout(STEP, async {
+            while !b.info().peers_zid().await.any(|z| z == a_zid) {
+                tokio::time::sleep(Duration::from_millis(20)).await;
+            }
+        })
+        .await
+        .unwrap();
+        // ...but a's admin space, off, answers nothing.
+        let replies = timeout(
+            STEP,
+            b.get(format!("@/{a_zid}/**")).timeout(Duration::from_millis(500)),
+        )
+        .await
+        .unwrap()
+        .unwrap();
+        let mut answered = 0;
+        while let Ok(r) = replies.recv_async().await {
+            answered += usize::from(r.result().is_ok());
+        }
+        assert_eq!(answered, 0, "a's admin space answered");
+        assert!(matches!(
+            timeout(STEP, listening_locators(&a)).await.unwrap(),
+            Err(NetError::NoAdminSpace { .. })
+        ));
         timeout(STEP, b.close()).await.unwrap().unwrap();
         timeout(STEP, a.close()).await.unwrap().unwrap();
     }

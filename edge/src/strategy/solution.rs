@@ -114,6 +114,24 @@ pub enum ModeError {
     BadIcr(f64, f64),
 }
 
+/// One row per velocity component a driven wheel controls (unscaled twist
+/// coordinates): two for a steerable drive (its contact moves any way),
+/// one along the heading of a stuck one.
+fn actuator_rows(model: &RobotModel) -> Vec<nalgebra::Vector3<f64>> {
+    let mut rows = Vec::new();
+    for w in model.wheels().iter().filter(|w| w.can_drive()) {
+        let (px, py) = (w.mount.x, w.mount.y);
+        if w.can_steer() {
+            rows.push(nalgebra::Vector3::new(1.0, 0.0, -py));
+            rows.push(nalgebra::Vector3::new(0.0, 1.0, px));
+        } else {
+            let (s, c) = w.stuck_heading().sin_cos();
+            rows.push(nalgebra::Vector3::new(c, s, px * s - py * c));
+        }
+    }
+    rows
+}
+
 fn stuck_constraints(model: &RobotModel) -> Vec<LineConstraint> {
     model
         .wheels()
@@ -221,7 +239,17 @@ pub fn solve_mode(
         });
     }
     let feasible = FeasibleSet::new(constraints, radius);
-    let any_drive = model.wheels().iter().any(Wheel::can_drive);
+    let actuated = feasible.actuated_dof(&actuator_rows(model));
+    // Fix (one wheel reported as omni with 3 DOF): a configuration whose
+    // driven wheels cannot move it along every feasible direction is not
+    // controllable; calling it a mode would promise motion it cannot make.
+    let any_drive = model.wheels().iter().any(Wheel::can_drive) && actuated >= feasible.dof();
+    if model.wheels().iter().any(Wheel::can_drive) && !any_drive {
+        notes.push(format!(
+            "the driven wheels control {actuated} of the {} feasible DOF (one steerable wheel cannot turn the body about itself): immobile",
+            feasible.dof()
+        ));
+    }
     let dragged: Vec<usize> = (0..model.len())
         .filter(|&i| {
             let w = &model.wheels()[i];
@@ -269,7 +297,7 @@ pub fn solve_mode(
         Feasible::Rotate { centre } => (MotionMode::RotateOnly, centre, 0.0),
         Feasible::Immobile => (MotionMode::Immobile, model.centroid(), 0.0),
     };
-    if !any_drive {
+    if !model.wheels().iter().any(Wheel::can_drive) {
         notes.push("no wheel can drive: immobile".to_owned());
     }
     notes.push(format!(
@@ -473,9 +501,10 @@ fn solve_mode_without_ejection(
             heading: h,
         });
     }
-    let any_drive = model.wheels().iter().any(Wheel::can_drive);
-    Ok(if any_drive {
-        FeasibleSet::new(c, model.characteristic_radius()).dof()
+    let feasible = FeasibleSet::new(c, model.characteristic_radius());
+    let actuated = feasible.actuated_dof(&actuator_rows(model));
+    Ok(if actuated >= feasible.dof() {
+        feasible.dof()
     } else {
         0
     })
@@ -653,6 +682,18 @@ mod tests {
         );
         assert_relative_eq!(t.vx, 0.0, epsilon = 1e-12);
         assert_relative_eq!(t.vy, 0.0, epsilon = 1e-12);
+    }
+
+    /// Regression (one wheel reported as omni with 3 DOF).
+    #[test]
+    fn one_steerable_wheel_alone_cannot_do_omni() {
+        let one = build(vec![square().remove(0)]);
+        let s = auto(&one);
+        assert_eq!(s.mode, MotionMode::Immobile);
+        assert_eq!(s.dof(), 0);
+        // Two are enough.
+        let two = build(square().into_iter().take(2).collect());
+        assert_eq!(auto(&two).dof(), 3);
     }
 
     #[test]

@@ -5,6 +5,7 @@
 #![allow(dead_code)]
 
 use newheel_schemas::{
+    Refusals,
     ActuatorCommand, Adaptation, Command, CommandReply, Coupling, DetectedBy, Detection, Detector,
     DriveCommand, ErrorCode, Evidence, FailCommand, FailureFlags, FailureKind, Fault, FaultBits,
     FaultDetection, GotoCommand, InstanceId, ModeCommand, ModeRequest, MotionMode, Mount,
@@ -132,6 +133,7 @@ pub fn evidence(detector: Detector) -> Evidence {
 pub fn setpoints() -> Vec<WheelSetpoint> {
     vec![WheelSetpoint {
         instance: InstanceId(u64::MAX),
+        body: InstanceId(7),
         seq: 123_456,
         stamp: 1.25,
         heading: 0.7,
@@ -156,6 +158,7 @@ pub fn states() -> Vec<WheelState> {
         holding: true,
         failures: FailureFlags::HEALTHY,
         info_rev: 2,
+        refused: 3,
     }]
 }
 
@@ -191,6 +194,8 @@ pub fn statuses() -> Vec<RobotStatus> {
         eject_recommended: vec![],
         ejected: vec![],
         faults: vec![],
+        instance: InstanceId(11),
+        refused: Refusals::default(),
     };
     let full = RobotStatus {
         t: 12.5,
@@ -243,6 +248,12 @@ pub fn statuses() -> Vec<RobotStatus> {
                 detection: None,
             },
         ],
+        refused: Refusals {
+            states: 1,
+            cmd_vel: 18_734,
+            commands: 2,
+            announcements: 0,
+        },
         ..empty.clone()
     };
     vec![empty, full]
