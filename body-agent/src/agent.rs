@@ -17,11 +17,12 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use newheel_edge::net::{
-    decode_payload, decode_sample, encode_payload, format_of, parameters_want_json,
+    NetError, decode_payload, decode_sample, encode_payload, format_of, parameters_want_json,
 };
+use newheel_edge::refusals::RefusalLog;
 use newheel_schemas::{
-    Command, CommandReply, DriveCommand, ErrorCode, InstanceId, RobotStatus, WheelId, WheelInfo,
-    WheelState, WireFormat, keys,
+    CodecError, Command, CommandReply, DriveCommand, ErrorCode, InstanceId, Refusals, RobotStatus,
+    WheelId, WheelInfo, WheelState, WireFormat, keys,
 };
 use tokio::sync::{Notify, mpsc};
 use tokio::time::MissedTickBehavior;
@@ -32,7 +33,7 @@ use zenoh::qos::{CongestionControl, Priority};
 use zenoh::query::Query;
 use zenoh::sample::SampleKind;
 
-use crate::core::{BodyAction, BodyConfig, BodyCore, BodyEvent};
+use crate::core::{BodyAction, BodyConfig, BodyCore, BodyEvent, RefusalKind};
 
 /// Everything a body agent runs with.
 #[derive(Debug, Clone)]
@@ -117,6 +118,59 @@ struct CmdVelSlot {
     wake: Notify,
 }
 
+/// What the shell refused before the core saw it (payloads that did not
+/// decode or were out of range), counted and logged at most once a second
+/// per kind. The status adds these to the core's own counts.
+#[derive(Debug)]
+struct ShellRefusals {
+    counts: Mutex<(Refusals, RefusalLog)>,
+    clock: Clock,
+}
+
+impl ShellRefusals {
+    fn new(clock: Clock) -> Self {
+        ShellRefusals {
+            counts: Mutex::new((Refusals::default(), RefusalLog::new())),
+            clock,
+        }
+    }
+
+    fn note(&self, kind: RefusalKind, why: impl std::fmt::Display) {
+        let now = self.clock.now();
+        let line = self.counts.lock().ok().and_then(|mut g| {
+            let c = kind.counter(&mut g.0);
+            *c = c.saturating_add(1);
+            g.1.note(now, kind.what(), why)
+        });
+        if let Some(line) = line {
+            tracing::warn!("{line}");
+        }
+    }
+
+    fn flush(&self) {
+        let now = self.clock.now();
+        let lines = self
+            .counts
+            .lock()
+            .map(|mut g| g.1.flush(now))
+            .unwrap_or_default();
+        for line in lines {
+            tracing::warn!("{line}");
+        }
+    }
+
+    /// `core` plus what the shell refused.
+    fn add_to(&self, core: Refusals) -> Refusals {
+        let shell = self.counts.lock().map(|g| g.0).unwrap_or_default();
+        Refusals {
+            states: core.states.saturating_add(shell.states),
+            cmd_vel: core.cmd_vel.saturating_add(shell.cmd_vel),
+            commands: core.commands.saturating_add(shell.commands),
+            announcements: core.announcements.saturating_add(shell.announcements),
+        }
+    }
+}
+
 /// Answers a command query on the robot's own `cmd` key (a wildcard query
 /// gets the concrete key back, as Zenoh expects).
 fn reply(query: &Query, key: &str, reply: &CommandReply, json: bool) {
@@ -169,6 +223,7 @@ fn spawn_fetch(
     wheel: WheelId,
     instance: InstanceId,
     tx: mpsc::Sender<BodyEvent>,
+    refusals: Arc<ShellRefusals>,
 ) {
     let session = session.clone();
     let key = keys::wheel_info(&cfg.core.robot, &wheel);
@@ -202,7 +257,8 @@ fn spawn_fetch(
                             info.instance
                         ),
                         Err(e) => {
-                            tracing::warn!("{wheel}: undecodable info: {e:#}");
+                            refusals
+                                .note(RefusalKind::Announcement, format_args!("{wheel}: {e:#}"));
                         }
                     },
                     Err(e) => tracing::debug!(
@@ -217,7 +273,10 @@ fn spawn_fetch(
             // yet; give the declarations a moment to propagate.
             tokio::time::sleep(Duration::from_millis(10)).await;
         }
-        tracing::warn!("{wheel}: no info after {attempts} attempts; ignoring its token");
+        refusals.note(
+            RefusalKind::Announcement,
+            format_args!("{wheel}: no info after {attempts} attempts; ignoring its token"),
+        );
     });
 }
 
@@ -234,7 +293,8 @@ pub async fn run(
     let others = other_bodies(&session, &config).await?;
     if let Some(other) = others.first() {
         bail!(
-            "robot {robot} already has a body agent (instance {other}); refusing to start a second one"
+            "robot {robot} already has a body agent (instance {other}, started earlier); this one (instance {}) refuses to start a second one",
+            config.core.instance
         );
     }
     let clock = Clock(Instant::now());
@@ -276,8 +336,9 @@ pub async fn run(
         .context("declaring the wheel liveliness subscriber")?;
 
     // Other bodies of this robot appearing later: the higher instance id
-    // (the later start, see `random_instance`) yields, so exactly one body
-    // drives the wheels and it is the one that was there first.
+    // (the later start to the microsecond, see `random_instance`) refuses
+    // to run, so exactly one body drives the wheels and it is the one that
+    // started first. The wheels follow the same one (the oldest token).
     let (dup_tx, mut dup_rx) = mpsc::channel::<InstanceId>(8);
     let me = config.core.instance;
     let _bodies = session
@@ -298,11 +359,13 @@ pub async fn run(
         .map_err(anyhow::Error::from_boxed)
         .context("declaring the body liveliness subscriber")?;
 
+    let refusals = Arc::new(ShellRefusals::new(clock));
     // Wheel states: latest wins per wheel process (a refused duplicate id
     // must not overwrite the admitted wheel's state). Drained every tick.
     let states: Arc<Mutex<StateMap>> = Arc::default();
     let sink = states.clone();
     let arrival = Clock(clock.0);
+    let refused = refusals.clone();
     let _states = session
         .declare_subscriber(keys::wheel_state_all(&robot))
         .callback(move |sample| {
@@ -316,7 +379,10 @@ pub async fn run(
                         m.insert((wheel, s.instance), (s, arrival.now()));
                     }
                 }
-                Err(e) => tracing::debug!("bad state from {wheel}: {e:#}"),
+                Err(e) => refused.note(
+                    RefusalKind::State,
+                    format_args!("{wheel}: {}", newheel_edge::net::error_chain(&e)),
+                ),
             }
         })
         .await
@@ -326,6 +392,7 @@ pub async fn run(
     // Teleop: latest wins.
     let cmd_vel = Arc::new(CmdVelSlot::default());
     let slot = cmd_vel.clone();
+    let refused = refusals.clone();
     let _cmd_vel = session
         .declare_subscriber(keys::cmd_vel(&robot))
         .callback(move |sample| match decode_sample::<DriveCommand>(&sample) {
@@ -335,7 +402,7 @@ pub async fn run(
                 }
                 slot.wake.notify_one();
             }
-            Err(e) => tracing::debug!("bad cmd_vel: {e:#}"),
+            Err(e) => refused.note(RefusalKind::CmdVel, newheel_edge::net::error_chain(&e)),
         })
         .await
         .map_err(anyhow::Error::from_boxed)
@@ -437,7 +504,8 @@ pub async fn run(
                 core.handle(clock.now(), BodyEvent::Watchdog, &mut actions);
             }
             _ = status_tick.tick() => {
-                let status = core.status(clock.now());
+                refusals.flush();
+                let status = full_status(&core, &refusals, clock.now());
                 publish_status(&status_pub, &status).await;
                 if let Ok(mut g) = snapshot.lock() {
                     *g = status;
@@ -452,12 +520,19 @@ pub async fn run(
                     None => CommandReply::error(ErrorCode::Malformed, "the command travels as the query payload; none was given"),
                     Some(p) => match decode_payload::<Command>(p, query.encoding().unwrap_or(&zenoh::bytes::Encoding::default())) {
                         Ok(cmd) => core.command(clock.now(), cmd, &mut actions),
-                        Err(e) => CommandReply::error(ErrorCode::Malformed, format!("{e:#}")),
+                        Err(e) => {
+                            refusals.note(RefusalKind::Command, newheel_edge::net::error_chain(&e));
+                            let code = match &e {
+                                NetError::Codec(CodecError::Range(_)) => ErrorCode::OutOfRange,
+                                _ => ErrorCode::Malformed,
+                            };
+                            CommandReply::error(code, newheel_edge::net::error_chain(&e))
+                        }
                     },
                 };
                 reply(&query, &cmd_key, &answer, json);
                 if let Ok(mut g) = snapshot.lock() {
-                    *g = core.status(clock.now());
+                    *g = full_status(&core, &refusals, clock.now());
                 }
             }
             _ = cmd_vel.wake.notified() => {
@@ -471,14 +546,22 @@ pub async fn run(
                 if other < config.core.instance {
                     bail!("robot {robot} already has a body agent (instance {other}, started earlier); this one (instance {}) refuses to run", config.core.instance);
                 }
-                tracing::warn!("robot {robot}: another body agent (instance {other}) appeared; it will yield");
+                tracing::warn!("robot {robot}: another body agent (instance {other}, started later) appeared; it will refuse to run");
             }
         }
-        perform(&session, &config, &mut actions, &mut setpoints, &ev_tx).await;
+        perform(
+            &session,
+            &config,
+            &mut actions,
+            &mut setpoints,
+            &ev_tx,
+            &refusals,
+        )
+        .await;
         if core.revision() != published_revision {
             // A join, a loss, a failure or a mode change: tell watchers now.
             published_revision = core.revision();
-            let status = core.status(clock.now());
+            let status = full_status(&core, &refusals, clock.now());
             publish_status(&status_pub, &status).await;
             if let Ok(mut g) = snapshot.lock() {
                 *g = status;
@@ -486,6 +569,13 @@ pub async fn run(
         }
     }
     Ok(())
+}
+
+/// The core's status, with what the shell refused added.
+fn full_status(core: &BodyCore, refusals: &ShellRefusals, now: f64) -> RobotStatus {
+    let mut status = core.status(now);
+    status.refused = refusals.add_to(status.refused);
+    status
 }
 
 async fn publish_status(publisher: &Publisher<'static>, status: &RobotStatus) {
@@ -505,12 +595,18 @@ async fn perform(
     actions: &mut Vec<BodyAction>,
     setpoints: &mut HashMap<WheelId, Publisher<'static>>,
     ev_tx: &mpsc::Sender<BodyEvent>,
+    refusals: &Arc<ShellRefusals>,
 ) {
     for action in actions.drain(..) {
         match action {
-            BodyAction::FetchInfo { wheel, instance } => {
-                spawn_fetch(session, cfg, wheel, instance, ev_tx.clone())
-            }
+            BodyAction::FetchInfo { wheel, instance } => spawn_fetch(
+                session,
+                cfg,
+                wheel,
+                instance,
+                ev_tx.clone(),
+                refusals.clone(),
+            ),
             BodyAction::Setpoint { wheel, setpoint } => {
                 if !setpoints.contains_key(&wheel) {
                     match session

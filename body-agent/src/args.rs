@@ -76,11 +76,31 @@ impl Args {
     pub fn to_config(&self) -> Result<BodyAgentConfig> {
         for (name, v, range, unit) in [
             ("--rate", self.rate, Range::new(1.0, 1000.0), "Hz"),
-            ("--watchdog-periods", self.watchdog_periods, Range::new(1.0, 100.0), ""),
-            ("--setpoint-lifetime", self.setpoint_lifetime, SETPOINT_LIFETIME_S, "s"),
-            ("--cmd-vel-timeout", self.cmd_vel_timeout, Range::new(0.01, 60.0), "s"),
+            (
+                "--watchdog-periods",
+                self.watchdog_periods,
+                Range::new(1.0, 100.0),
+                "",
+            ),
+            (
+                "--setpoint-lifetime",
+                self.setpoint_lifetime,
+                SETPOINT_LIFETIME_S,
+                "s",
+            ),
+            (
+                "--cmd-vel-timeout",
+                self.cmd_vel_timeout,
+                Range::new(0.01, 60.0),
+                "s",
+            ),
             ("--max-speed", self.max_speed, SPEED_LIMIT_MPS, "m/s"),
-            ("--max-yaw-rate", self.max_yaw_rate, Range::new(0.01, MAX_RATE_RADPS), "rad/s"),
+            (
+                "--max-yaw-rate",
+                self.max_yaw_rate,
+                Range::new(0.01, MAX_RATE_RADPS),
+                "rad/s",
+            ),
         ] {
             range.check(name, v, unit)?;
         }
@@ -116,8 +136,9 @@ mod tests {
     #[test]
     fn lifetime_bound_setpoint_lifetime_outside_its_range_is_refused() {
         for v in ["3600", "0", "1.5", "nan"] {
-            let args = Args::try_parse_from(["body-agent", "--robot", "r1", "--setpoint-lifetime", v])
-                .unwrap();
+            let args =
+                Args::try_parse_from(["body-agent", "--robot", "r1", "--setpoint-lifetime", v])
+                    .unwrap();
             let e = args.to_config().unwrap_err().to_string();
             assert!(e.contains("--setpoint-lifetime"), "{v}: {e}");
         }

@@ -11,7 +11,6 @@ use newheel_schemas::{
 
 use crate::core::{BodyAction, BodyCore, Motion, RefusalKind};
 
-
 impl BodyCore {
     /// Checks a drive or cmd_vel twist: finite and within the configured
     /// speed and yaw-rate bounds.

@@ -448,10 +448,9 @@ impl BodyCore {
             }
             Err(Refusal::Stale) => {}
             Err(r) => {
-                let first = !self
-                    .faults
-                    .iter()
-                    .any(|f| f.wheel.as_ref() == Some(&id) && f.message.starts_with("announcement refused"));
+                let first = !self.faults.iter().any(|f| {
+                    f.wheel.as_ref() == Some(&id) && f.message.starts_with("announcement refused")
+                });
                 if first {
                     self.log_fault(Some(id.clone()), None, format!("announcement refused: {r}"));
                 }
@@ -559,6 +558,7 @@ impl BodyCore {
             if old_n > 0 {
                 self.log_fault(None, None, format!("no wheels left ({reason})"));
             }
+            self.abandon_motion();
             return;
         }
         let model = match RobotModel::new(self.cfg.robot.clone(), self.cfg.body.clone(), wheels) {
@@ -600,6 +600,9 @@ impl BodyCore {
             .collect();
         self.mode = solution.mode;
         let dof = solution.dof();
+        if dof == 0 {
+            self.abandon_motion();
+        }
         let eject: Vec<String> = solution.eject.iter().map(|(w, _)| w.to_string()).collect();
         let mut control = ControlCore::new(model, solution, self.cfg.terrain);
         control.ik_mut().set_last_headings(&headings);
@@ -622,6 +625,23 @@ impl BodyCore {
         if self.auto_eject(out) {
             self.reconfigure(out, "auto-ejection");
         }
+    }
+
+    /// The robot cannot move: a goal or a drive is dropped rather than
+    /// resumed, unasked, when wheels come back.
+    fn abandon_motion(&mut self) {
+        if let Some(g) = self.goal.take() {
+            self.log_fault(
+                None,
+                None,
+                format!(
+                    "goal ({:.2}, {:.2}, {:.2}) abandoned: the robot is immobile",
+                    g.x, g.y, g.theta
+                ),
+            );
+        }
+        self.goal_reached = false;
+        self.motion = Motion::Idle;
     }
 
     fn watchdog(&mut self, now: f64, out: &mut Vec<BodyAction>) {

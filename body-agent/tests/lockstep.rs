@@ -599,3 +599,56 @@ fn more_out_of_range_inputs_are_refused_and_change_nothing() {
     assert!(after.pose.x > before.pose.x, "still driving forward");
     assert!((after.twist.vx - 0.2).abs() < 0.05, "{:?}", after.twist);
 }
+
+/// Regression (forged-state lock-out): three states carrying w1's admitted
+/// instance, seq 2^63 and a stamp far ahead made the body drop every later
+/// real state of w1, which then counted as lost for good. They are refused
+/// (seq jump) without moving the order, and w1 stays online and followed.
+#[test]
+fn forged_state_lockout_far_jumps_are_refused_and_the_real_stream_goes_on() {
+    let mut w = World::square();
+    let i = w.index("w1");
+    let inst = w.modules[i].core.config().instance;
+    let real = w.body.status(w.t).wheels[0].clone();
+    assert!(real.online);
+    let before = w.body.refused().states;
+    for _ in 0..3 {
+        let forged = newheel_schemas::WheelState {
+            instance: inst,
+            seq: 1 << 63,
+            stamp: 1e8,
+            heading: 2.0,
+            speed: 0.0,
+            heading_rate: 0.0,
+            current: 0.0,
+            setpoint_seq: 0,
+            holding: false,
+            failures: Default::default(),
+            info_rev: 1,
+            refused: 0,
+        };
+        let mut out = Vec::new();
+        w.body.handle(
+            w.t,
+            BodyEvent::WheelState {
+                wheel: wheel("w1"),
+                state: forged,
+            },
+            &mut out,
+        );
+    }
+    assert_eq!(w.body.refused().states, before + 3);
+    // The real states go on being taken: w1 never goes missing.
+    w.command(Command::Drive(DriveCommand {
+        vx: 0.2,
+        vy: 0.0,
+        wz: 0.0,
+        duration: None,
+    }));
+    w.run_for(1.0);
+    let s = w.body.status(w.t);
+    let w1 = s.wheels.iter().find(|x| x.id.as_str() == "w1").unwrap();
+    assert!(w1.online && w1.speed > 0.1, "{w1:?}");
+    assert!((w1.heading - 2.0).abs() > 0.5, "the forged heading was taken");
+    assert!(!s.faults.iter().any(|f| f.message.contains("w1 lost")));
+}

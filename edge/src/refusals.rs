@@ -53,7 +53,12 @@ impl RefusalLog {
 
     /// Notes one refusal of `what` (plural, e.g. "cmd_vel puts") at `now`
     /// s because of `reason`. Returns the line to log, if one is due.
-    pub fn note(&mut self, now: f64, what: &'static str, reason: impl std::fmt::Display) -> Option<String> {
+    pub fn note(
+        &mut self,
+        now: f64,
+        what: &'static str,
+        reason: impl std::fmt::Display,
+    ) -> Option<String> {
         let k = match self.kinds.iter().position(|k| k.what == what) {
             Some(i) => &mut self.kinds[i],
             None => {
@@ -113,12 +118,20 @@ mod tests {
             lines.extend(log.note(t, "cmd_vel puts", "drive.vx is not a finite number (NaN)"));
         }
         assert_eq!(lines.len(), 1, "{lines:?}");
-        assert_eq!(lines[0], "refused cmd_vel puts: drive.vx is not a finite number (NaN)");
-        assert!(log.flush(0.5).is_empty(), "not before the window has passed");
+        assert_eq!(
+            lines[0],
+            "refused cmd_vel puts: drive.vx is not a finite number (NaN)"
+        );
+        assert!(
+            log.flush(0.5).is_empty(),
+            "not before the window has passed"
+        );
         let summary = log.flush(1.0);
         assert_eq!(
             summary,
-            vec!["refused 99,999 cmd_vel puts in the last 1 s: drive.vx is not a finite number (NaN)"]
+            vec![
+                "refused 99,999 cmd_vel puts in the last 1 s: drive.vx is not a finite number (NaN)"
+            ]
         );
         assert!(log.flush(5.0).is_empty(), "nothing new");
     }

@@ -235,7 +235,13 @@ pub fn finite(field: &str, v: f64) -> Result<(), RangeError> {
 }
 
 /// `v` is finite and in `[min, max]`.
-pub fn within(field: &str, v: f64, min: f64, max: f64, unit: &'static str) -> Result<(), RangeError> {
+pub fn within(
+    field: &str,
+    v: f64,
+    min: f64,
+    max: f64,
+    unit: &'static str,
+) -> Result<(), RangeError> {
     finite(field, v)?;
     if v < min || v > max {
         return Err(RangeError::OutOfRange {

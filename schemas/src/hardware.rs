@@ -73,8 +73,18 @@ impl Validate for Coupling {
 impl Validate for ActuatorCommand {
     fn validate(&self) -> Result<(), RangeError> {
         bounds::time("command.stamp", self.stamp)?;
-        bounds::magnitude("command.steer_rate", self.steer_rate, MAX_RATE_RADPS, "rad/s")?;
-        bounds::magnitude("command.drive_speed", self.drive_speed, MAX_SPEED_MPS, "m/s")?;
+        bounds::magnitude(
+            "command.steer_rate",
+            self.steer_rate,
+            MAX_RATE_RADPS,
+            "rad/s",
+        )?;
+        bounds::magnitude(
+            "command.drive_speed",
+            self.drive_speed,
+            MAX_SPEED_MPS,
+            "m/s",
+        )?;
         bounds::magnitude("command.drive_force", self.drive_force, MAX_FORCE_N, "N")
     }
 }
@@ -92,9 +102,24 @@ impl Validate for SensorReading {
                 bounds::magnitude(field, v, max, unit)
             }
         };
-        nan_or("sensors.steer_angle", self.steer_angle, bounds::MAX_ANGLE_RAD, "rad")?;
-        nan_or("sensors.steer_rate", self.steer_rate, MAX_RATE_RADPS, "rad/s")?;
-        nan_or("sensors.wheel_speed", self.wheel_speed, MAX_SPEED_MPS, "m/s")?;
+        nan_or(
+            "sensors.steer_angle",
+            self.steer_angle,
+            bounds::MAX_ANGLE_RAD,
+            "rad",
+        )?;
+        nan_or(
+            "sensors.steer_rate",
+            self.steer_rate,
+            MAX_RATE_RADPS,
+            "rad/s",
+        )?;
+        nan_or(
+            "sensors.wheel_speed",
+            self.wheel_speed,
+            MAX_SPEED_MPS,
+            "m/s",
+        )?;
         nan_or("sensors.current", self.current, MAX_CURRENT_A, "A")
     }
 }

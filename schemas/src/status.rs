@@ -172,7 +172,11 @@ impl Validate for RobotStatus {
         for w in &self.wheels {
             w.check()?;
         }
-        bounds::count("status.eject_recommended", self.eject_recommended.len(), MAX_WHEELS)?;
+        bounds::count(
+            "status.eject_recommended",
+            self.eject_recommended.len(),
+            MAX_WHEELS,
+        )?;
         bounds::count("status.ejected", self.ejected.len(), MAX_WHEELS)?;
         bounds::count("status.faults", self.faults.len(), MAX_LIST)?;
         for f in &self.faults {

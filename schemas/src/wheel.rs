@@ -4,8 +4,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::bounds::{
     self, ACCEL_LIMIT_MPS2, DRIVE_FORCE_LIMIT_N, MAX_ACCEL_MPS2, MAX_CURRENT_A, MAX_FORCE_N,
-    MAX_LIST, MAX_RATE_RADPS, MAX_SPEED_MPS, MODULE_MASS_KG, RADIUS_M, RangeError,
-    SPEED_LIMIT_MPS, STATE_PERIOD_S, STEER_RATE_LIMIT_RADPS, Validate, path,
+    MAX_LIST, MAX_RATE_RADPS, MAX_SPEED_MPS, MODULE_MASS_KG, RADIUS_M, RangeError, SPEED_LIMIT_MPS,
+    STATE_PERIOD_S, STEER_RATE_LIMIT_RADPS, Validate, path,
 };
 use crate::detect::Detection;
 use crate::geometry::Mount;
@@ -235,11 +235,7 @@ impl WheelLimits {
             self.max_steer_rate,
             "rad/s",
         )?;
-        DRIVE_FORCE_LIMIT_N.check(
-            &path(prefix, "max_drive_force"),
-            self.max_drive_force,
-            "N",
-        )?;
+        DRIVE_FORCE_LIMIT_N.check(&path(prefix, "max_drive_force"), self.max_drive_force, "N")?;
         MODULE_MASS_KG.check(&path(prefix, "mass"), self.mass, "kg")?;
         if let Some([lo, hi]) = self.steer_limits {
             let field = path(prefix, "steer_limits");
@@ -348,7 +344,10 @@ mod range_tests {
     fn setpoints_out_of_range_are_refused_with_the_field() {
         assert!(setpoint().validate().is_ok());
         for (f, what) in [
-            ((|s: &mut WheelSetpoint| s.force = 1e300) as fn(&mut WheelSetpoint), "force"),
+            (
+                (|s: &mut WheelSetpoint| s.force = 1e300) as fn(&mut WheelSetpoint),
+                "force",
+            ),
             (|s| s.lifetime = 1e300, "lifetime"),
             (|s| s.lifetime = -1.0, "lifetime"),
             (|s| s.stamp = 1e300, "stamp"),

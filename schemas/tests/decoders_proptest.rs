@@ -296,11 +296,23 @@ fn hostile_json_is_refused() {
 #[test]
 fn finite_nonsense_commands_are_refused_with_the_field() {
     for (c, field) in [
-        (&br#"{"mode": {"mode": "omni", "icr": {"x": 1e300, "y": 0}}}"#[..], "mode.icr.x"),
-        (br#"{"mode": {"mode": "ackermann", "icr": {"x": 0, "y": 1e154}}}"#, "mode.icr.y"),
-        (br#"{"goto": {"x": 1, "y": 2, "theta": 1e300}}"#, "goto.theta"),
+        (
+            &br#"{"mode": {"mode": "omni", "icr": {"x": 1e300, "y": 0}}}"#[..],
+            "mode.icr.x",
+        ),
+        (
+            br#"{"mode": {"mode": "ackermann", "icr": {"x": 0, "y": 1e154}}}"#,
+            "mode.icr.y",
+        ),
+        (
+            br#"{"goto": {"x": 1, "y": 2, "theta": 1e300}}"#,
+            "goto.theta",
+        ),
         (br#"{"drive": {"vx": 1e300, "vy": 0, "wz": 0}}"#, "drive.vx"),
-        (br#"{"set_pose": {"x": 1e9, "y": 0, "theta": 0}}"#, "set_pose.x"),
+        (
+            br#"{"set_pose": {"x": 1e9, "y": 0, "theta": 0}}"#,
+            "set_pose.x",
+        ),
     ] {
         let e = decode::<Command>(c, WireFormat::Json).unwrap_err();
         let text = e.to_string();

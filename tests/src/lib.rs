@@ -10,13 +10,16 @@
 //!   so a failing test never leaves a process behind;
 //! - [`bench`]: the `newheel-bench` benchmarks (binary in `src/bin`);
 //! - [`net`]: a per-test listening hub on `tcp/127.0.0.1:0`, agents in
-//!   process or as child processes, status and command helpers.
+//!   process or as child processes, status and command helpers;
+//! - [`procs`]: agents as child processes and the subscriptions that
+//!   watch them.
 
 // Test support: a panic is how a test reports a broken harness.
 #![allow(clippy::expect_used, clippy::unwrap_used)]
 
 pub mod bench;
 pub mod net;
+pub mod procs;
 
 use std::path::PathBuf;
 use std::process::{Child, Command, Output};

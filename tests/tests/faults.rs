@@ -16,25 +16,16 @@ use std::path::PathBuf;
 use std::process::{Command as Process, Stdio};
 use std::time::{Duration, Instant};
 
-use newheel_edge::net::{Mode, ZenohArgs, decode_sample, open_session};
-use newheel_schemas::{
-    Command, CommandReply, DriveCommand, GotoCommand, RobotId, RobotStatus, WheelLimits,
-    WheelState, WireFormat, keys,
-};
+use newheel_edge::net::{Mode, ZenohArgs, open_session};
+use newheel_schemas::{Command, GotoCommand, WheelLimits, WireFormat};
 use newheel_tests::net::{Hub, STEP, command, online, status, within};
+use newheel_tests::procs::{
+    acked, all_wheels, body, drain, drive, is_online, next_state, next_status, peer_flags, signal,
+    square, state_sub, status_sub,
+};
 use newheel_tests::{ChildGuard, bin};
 use newheel_wheel_agent::core::DEFAULT_STATE_PERIOD;
 use zenoh::Session;
-use zenoh::handlers::{FifoChannel, FifoChannelHandler};
-use zenoh::pubsub::Subscriber;
-use zenoh::sample::Sample;
-
-const SQUARE: [(&str, (f64, f64, f64)); 4] = [
-    ("w1", (0.3, 0.3, 0.0)),
-    ("w2", (-0.3, 0.3, 0.0)),
-    ("w3", (-0.3, -0.3, 0.0)),
-    ("w4", (0.3, -0.3, 0.0)),
-];
 
 /// The body's setpoint lifetime (its default, `--setpoint-lifetime`), s.
 const SETPOINT_LIFETIME: f64 = 0.25;
@@ -42,181 +33,6 @@ const SETPOINT_LIFETIME: f64 = 0.25;
 /// Slack for scheduling on a loaded 2-core machine (the agents, the test
 /// and often a build share the cores), s.
 const LOAD_MARGIN: f64 = 0.15;
-
-type Sub = Subscriber<FifoChannelHandler<Sample>>;
-
-/// Starts workspace binary `name` with `args` as a child process.
-fn spawn(name: &str, args: &[String]) -> ChildGuard {
-    let logs = std::env::var_os("NEWHEEL_TEST_LOGS").is_some();
-    let child = Process::new(bin(name))
-        .args(args)
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(if logs {
-            Stdio::inherit()
-        } else {
-            Stdio::null()
-        })
-        .spawn()
-        .unwrap_or_else(|e| panic!("spawning {name}: {e}"));
-    ChildGuard(child)
-}
-
-fn wheel(id: &str, robot: &str, mount: (f64, f64, f64), zenoh: &[String]) -> ChildGuard {
-    let mut args: Vec<String> = [
-        "--id",
-        id,
-        "--robot",
-        robot,
-        "--mount",
-        &format!("{},{},{}", mount.0, mount.1, mount.2),
-    ]
-    .map(String::from)
-    .to_vec();
-    args.extend_from_slice(zenoh);
-    spawn("wheel-agent", &args)
-}
-
-fn body(robot: &str, zenoh: &[String]) -> ChildGuard {
-    let mut args = vec!["--robot".to_owned(), robot.to_owned()];
-    args.extend_from_slice(zenoh);
-    spawn("body-agent", &args)
-}
-
-/// Peer-mode flags: connect to the test's hub, listen on loopback port 0.
-fn peer_flags(hub: &Hub) -> Vec<String> {
-    ["-e", &hub.endpoint, "-l", "tcp/127.0.0.1:0"]
-        .map(String::from)
-        .to_vec()
-}
-
-/// The four square wheels of `robot`, as processes.
-fn square(robot: &str, zenoh: &[String]) -> Vec<ChildGuard> {
-    SQUARE
-        .iter()
-        .map(|(id, m)| wheel(id, robot, *m, zenoh))
-        .collect()
-}
-
-fn signal(pid: u32, sig: &str) {
-    let ok = Process::new("kill")
-        .args([sig, &pid.to_string()])
-        .status()
-        .expect("running kill")
-        .success();
-    assert!(ok, "kill {sig} {pid} failed");
-}
-
-fn drive(vx: f64) -> Command {
-    Command::Drive(DriveCommand {
-        vx,
-        vy: 0.0,
-        wz: 0.0,
-        duration: None,
-    })
-}
-
-fn acked(r: &CommandReply) -> bool {
-    matches!(r, CommandReply::Ack { .. })
-}
-
-fn is_online(s: &RobotStatus, wheel: &str) -> bool {
-    s.wheels.iter().any(|w| w.id.as_str() == wheel && w.online)
-}
-
-async fn subscribe(session: &Session, key: String) -> Sub {
-    within(
-        "declaring a subscriber",
-        session
-            .declare_subscriber(key)
-            .with(FifoChannel::new(16_384)),
-    )
-    .await
-    .unwrap()
-}
-
-async fn status_sub(session: &Session, robot: &str) -> Sub {
-    subscribe(session, keys::status(&RobotId::new(robot).unwrap())).await
-}
-
-async fn state_sub(session: &Session, robot: &str) -> Sub {
-    subscribe(
-        session,
-        keys::wheel_state_all(&RobotId::new(robot).unwrap()),
-    )
-    .await
-}
-
-fn drain(sub: &Sub) {
-    while sub.try_recv().ok().flatten().is_some() {}
-}
-
-/// The first status publication in which `pred` holds, and when it
-/// arrived; panics after [`STEP`].
-async fn next_status(
-    sub: &Sub,
-    what: &str,
-    pred: impl Fn(&RobotStatus) -> bool,
-) -> (Instant, RobotStatus) {
-    let deadline = Instant::now() + STEP;
-    let mut last = None;
-    loop {
-        let left = deadline.saturating_duration_since(Instant::now());
-        match tokio::time::timeout(left, sub.recv_async()).await {
-            Ok(Ok(s)) => {
-                let at = Instant::now();
-                if let Ok(st) = decode_sample::<RobotStatus>(&s) {
-                    if pred(&st) {
-                        return (at, st);
-                    }
-                    last = Some(st);
-                }
-            }
-            _ => panic!("no status with {what} within {STEP:?}; last: {last:#?}"),
-        }
-    }
-}
-
-/// Waits for a wheel state for which `pred(wheel, state)` holds; the
-/// wheel, the state and when it arrived. Panics after [`STEP`].
-async fn next_state(
-    sub: &Sub,
-    what: &str,
-    mut pred: impl FnMut(&str, &WheelState) -> bool,
-) -> (String, WheelState, Instant) {
-    let deadline = Instant::now() + STEP;
-    loop {
-        let left = deadline.saturating_duration_since(Instant::now());
-        match tokio::time::timeout(left, sub.recv_async()).await {
-            Ok(Ok(s)) => {
-                let at = Instant::now();
-                let Some((_, wheel)) = keys::parse_wheel_leaf(s.key_expr().as_str(), "state")
-                else {
-                    continue;
-                };
-                if let Ok(st) = decode_sample::<WheelState>(&s)
-                    && pred(wheel.as_str(), &st)
-                {
-                    return (wheel.to_string(), st, at);
-                }
-            }
-            _ => panic!("no wheel state with {what} within {STEP:?}"),
-        }
-    }
-}
-
-/// Waits until every wheel of the square has sent a state for which
-/// `pred` holds; when the last one did.
-async fn all_wheels(sub: &Sub, what: &str, pred: impl Fn(&WheelState) -> bool) -> Instant {
-    let mut seen = std::collections::BTreeSet::new();
-    loop {
-        let (w, _, at) = next_state(sub, what, |w, st| !seen.contains(w) && pred(st)).await;
-        seen.insert(w);
-        if seen.len() == SQUARE.len() {
-            return at;
-        }
-    }
-}
 
 fn ms(d: Duration) -> f64 {
     d.as_secs_f64() * 1e3

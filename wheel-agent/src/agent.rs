@@ -191,7 +191,7 @@ async fn join(
                     }
                     sink.wake.notify_one();
                 }
-                Err(e) => sink.refuse(&wheel, format_args!("{e:#}")),
+                Err(e) => sink.refuse(&wheel, newheel_edge::net::error_chain(&e)),
             },
         )
         .await

@@ -3,7 +3,9 @@
 use clap::{Parser, ValueEnum};
 use newheel_edge::cli::{parse_pair, parse_triple};
 use newheel_edge::net::ZenohArgs;
-use newheel_schemas::bounds::{self, DEFAULT_SETPOINT_LIFETIME_S, SETPOINT_LIFETIME_S, STATE_PERIOD_S};
+use newheel_schemas::bounds::{
+    self, DEFAULT_SETPOINT_LIFETIME_S, SETPOINT_LIFETIME_S, STATE_PERIOD_S,
+};
 use newheel_schemas::{Coupling, Mount, RobotId, WheelId, WheelLimits};
 
 use crate::agent::{HardwareKind, WheelAgentConfig};
@@ -114,8 +116,7 @@ impl Args {
         };
         // The same ranges the body checks on the wire.
         limits.check("").map_err(|e| e.map_field(bounds::flag))?;
-        STATE_PERIOD_S
-            .check("--state-rate (as a period)", 1.0 / self.state_rate, "s")?;
+        STATE_PERIOD_S.check("--state-rate (as a period)", 1.0 / self.state_rate, "s")?;
         SETPOINT_LIFETIME_S.check("--max-setpoint-lifetime", self.max_setpoint_lifetime, "s")?;
         if let Some(r) = &self.robot {
             anyhow::ensure!(
@@ -189,9 +190,16 @@ mod tests {
             let e = args.to_config().unwrap_err().to_string();
             assert!(e.contains(flag), "{flag} {value}: {e}");
         }
-        let args =
-            Args::try_parse_from(["wheel-agent", "--id", "w1", "--robot", "r", "--mount", "1e9,0,0"])
-                .unwrap();
+        let args = Args::try_parse_from([
+            "wheel-agent",
+            "--id",
+            "w1",
+            "--robot",
+            "r",
+            "--mount",
+            "1e9,0,0",
+        ])
+        .unwrap();
         assert!(args.to_config().is_err());
     }
 }

@@ -496,7 +496,11 @@ mod tests {
         assert!(c.set_setpoint(sp(11, 0.0, 0.1), 0.02).is_ok());
         // After a gap (the stream expired) a forgery is taken...
         assert!(c.set_setpoint(forged, 1.0).is_ok());
-        assert_eq!(c.granted_lifetime(&forged), 0.25, "clamped to the wheel's maximum");
+        assert_eq!(
+            c.granted_lifetime(&forged),
+            0.25,
+            "clamped to the wheel's maximum"
+        );
         // ...but the wheel holds once the wheel's lifetime has passed...
         let s = SensorReading::default();
         assert!(!c.step(1.2, &s, &FailureFlags::HEALTHY).holding);
@@ -523,13 +527,20 @@ mod tests {
         assert_eq!(c.granted_lifetime(&s), 0.5, "none given: the maximum");
         cfg.max_lifetime = 1e6;
         let c = LocalController::new(cfg, WheelLimits::default(), 0.0);
-        assert_eq!(c.granted_lifetime(&s), SETPOINT_LIFETIME_S.max, "never over 1 s");
+        assert_eq!(
+            c.granted_lifetime(&s),
+            SETPOINT_LIFETIME_S.max,
+            "never over 1 s"
+        );
         // A stamp from the far future or past changes nothing.
         let mut c = LocalController::new(ControllerConfig::default(), WheelLimits::default(), 0.0);
         let mut late = sp(1, 0.0, 0.5);
         late.stamp = -1e6;
         assert!(c.set_setpoint(late, 5.0).is_ok());
-        assert!(!c.step(5.2, &SensorReading::default(), &FailureFlags::HEALTHY).holding);
+        assert!(
+            !c.step(5.2, &SensorReading::default(), &FailureFlags::HEALTHY)
+                .holding
+        );
     }
 
     #[test]

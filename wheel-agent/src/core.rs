@@ -592,12 +592,19 @@ mod tests {
         // Its body vanishes: the wheel holds at once.
         out.clear();
         c.handle(0.05, WheelEvent::BodyGone(InstanceId(5)), &mut out);
-        c.handle(0.06, WheelEvent::Sensors(SensorReading::default()), &mut out);
+        c.handle(
+            0.06,
+            WheelEvent::Sensors(SensorReading::default()),
+            &mut out,
+        );
         let state = out.iter().find_map(|a| match a {
             WheelAction::PublishState { state, .. } => Some(*state),
             _ => None,
         });
-        assert!(state.is_some_and(|s| s.holding && s.refused == 2), "{state:?}");
+        assert!(
+            state.is_some_and(|s| s.holding && s.refused == 2),
+            "{state:?}"
+        );
     }
 
     #[test]

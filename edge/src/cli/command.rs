@@ -21,7 +21,9 @@ use clap::Args;
 use zenoh::Session;
 
 use newheel_schemas::command::{DriveCommand, FailCommand, GotoCommand, ModeCommand, WheelCommand};
-use newheel_schemas::{Command, FailureKind, ModeRequest, Pose2, RobotId, Vec2, WheelId, keys};
+use newheel_schemas::{
+    Command, FailureKind, ModeRequest, Pose2, RobotId, Validate, Vec2, WheelId, keys,
+};
 
 use super::parse::{
     parse_failure_kind, parse_finite, parse_mode, parse_pair, parse_robot, parse_seconds,
@@ -29,7 +31,7 @@ use super::parse::{
 };
 use super::remote::{
     Outcome, RemoteArgs, error_code_name, print_line, remote_failure, secs, send_command,
-    unreachable_hint, with_session,
+    unreachable_hint_for, with_session,
 };
 use super::status::StatusDecoder;
 use super::wait::{Progress, WaitLimits, report_wait, wait_for_goal};
@@ -231,6 +233,10 @@ impl WheelArgs {
 /// Sends `command` to `robot` and reports the answer (see the
 /// [module documentation](self) for the messages and exit statuses).
 pub fn run(remote: &RemoteArgs, robot: &RobotId, command: &Command) -> Result<ExitCode> {
+    // The robot would refuse it; say so without asking.
+    command
+        .validate()
+        .map_err(|e| anyhow::anyhow!("{e} (the robot would refuse it)"))?;
     with_session(&remote.zenoh, |session| async move {
         command_and_report(&session, robot, command, remote.timeout).await
     })
@@ -264,7 +270,7 @@ async fn command_and_report(
                 "no answer from robot {robot} on {} within {}: {}",
                 keys::cmd(robot),
                 secs(timeout),
-                unreachable_hint()
+                unreachable_hint_for(session).await
             );
             Ok(ExitCode::from(1))
         }
@@ -277,6 +283,9 @@ pub fn run_goto(args: &GotoArgs) -> Result<ExitCode> {
     if !args.wait {
         return run(&args.remote, &args.robot, &args.command());
     }
+    args.command()
+        .validate()
+        .map_err(|e| anyhow::anyhow!("{e} (the robot would refuse it)"))?;
     with_session(&args.remote.zenoh, |session| async move {
         let robot = &args.robot;
         // Subscribe first so that no status after the ack is missed.
@@ -285,14 +294,23 @@ pub fn run_goto(args: &GotoArgs) -> Result<ExitCode> {
             .declare_subscriber(key.as_str())
             .await
             .map_err(|e| NetError::zenoh(format!("subscribing to {key}"), e))?;
+        let bodies_key = keys::body_alive_all(robot);
+        let bodies = session
+            .liveliness()
+            .declare_subscriber(bodies_key.as_str())
+            .await
+            .map_err(|e| NetError::zenoh(format!("watching {bodies_key}"), e))?;
         let code =
             command_and_report(&session, robot, &args.command(), args.remote.timeout).await?;
         if code != ExitCode::SUCCESS {
             return Ok(code);
         }
         let limits = WaitLimits {
-            wait_timeout: args.wait_timeout,
-            silence: args.remote.timeout,
+            silence: args
+                .remote
+                .timeout
+                .max(WaitLimits::new(args.wait_timeout).silence),
+            ..WaitLimits::new(args.wait_timeout)
         };
         let mut progress = Progress::new(std::io::stdout().is_terminal());
         let ctrl_c = async { tokio::signal::ctrl_c().await.context("waiting for Ctrl-C") };
@@ -300,6 +318,7 @@ pub fn run_goto(args: &GotoArgs) -> Result<ExitCode> {
             StatusDecoder::with_fallback(session.clone(), robot.clone(), args.remote.timeout);
         let outcome = wait_for_goal(
             &subscriber,
+            Some(&bodies),
             &mut decoder,
             args.goal(),
             limits,

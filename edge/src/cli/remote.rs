@@ -14,7 +14,6 @@
 //! still arrives. A query that did reach a queryable is never repeated: a
 //! command is delivered at most once.
 
-use std::error::Error as StdError;
 use std::future::Future;
 use std::process::ExitCode;
 use std::time::Duration;
@@ -304,26 +303,23 @@ pub fn error_code_name(code: ErrorCode) -> String {
     }
 }
 
-/// An error and its causes, `outer: inner: innermost` (a cause that its
-/// error already printed is not repeated).
-pub fn error_chain(err: &dyn StdError) -> String {
-    let mut text = err.to_string();
-    let mut source = err.source();
-    while let Some(cause) = source {
-        let cause_text = cause.to_string();
-        // Some errors already print their source (`postcard: {0}`).
-        if !text.ends_with(&cause_text) {
-            text.push_str(": ");
-            text.push_str(&cause_text);
-        }
-        source = cause.source();
-    }
-    text
-}
+pub use crate::net::error_chain;
 
 /// The hint printed when a robot does not answer.
 pub(crate) fn unreachable_hint() -> &'static str {
     "is its body agent running and reachable? (connect with -e tcp/HOST:PORT)"
+}
+
+/// The hint printed when a robot does not answer, told apart by whether
+/// the session reached any Zenoh node at all.
+pub(crate) async fn unreachable_hint_for(session: &Session) -> &'static str {
+    let reachable =
+        session.info().peers_zid().await.count() + session.info().routers_zid().await.count();
+    if reachable == 0 {
+        "no Zenoh router or peer is reachable at all: is a router (or the robot's body agent) listening on the endpoint? (connect elsewhere with -e tcp/HOST:PORT)"
+    } else {
+        unreachable_hint()
+    }
 }
 
 /// Prints a [`RemoteError`] to stderr and maps it to an exit code: 1 when
@@ -352,7 +348,7 @@ pub(crate) async fn status_or_exit(
                 "no status from robot {robot} on {} within {}: {}",
                 keys::status(robot),
                 secs(timeout),
-                unreachable_hint()
+                unreachable_hint_for(session).await
             );
             Ok(Err(ExitCode::from(1)))
         }

@@ -98,10 +98,21 @@ pub fn run(args: &RobotsArgs) -> Result<ExitCode> {
         let timeout = args.remote.timeout;
         let robots = find_robots(&session, timeout).await?;
         if robots.is_empty() {
+            // Fix (robots with nothing reachable exited 0 silently): an
+            // empty network is an answer; an unreachable one is an error.
+            let reachable = session.info().peers_zid().await.count()
+                + session.info().routers_zid().await.count();
+            let summary = connection_summary(&session, &args.remote.zenoh).await;
             if args.json {
                 print_line("[]")?;
-            } else {
-                let summary = connection_summary(&session, &args.remote.zenoh).await;
+            }
+            if reachable == 0 {
+                eprintln!(
+                    "nothing reachable ({summary}): is a Zenoh router or a body agent running there? (connect elsewhere with -e tcp/HOST:PORT)"
+                );
+                return Ok(ExitCode::from(1));
+            }
+            if !args.json {
                 print_line(&format!(
                     "no robots found on the network (connected to {summary})"
                 ))?;

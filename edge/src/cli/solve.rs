@@ -137,7 +137,11 @@ pub fn solve_report(model: RobotModel, args: &SolveArgs) -> Result<SolveReport> 
     let sol = solve_mode(&model, args.mode, icr, TerrainParams::default())
         .context("cannot apply the mode")?;
     let [vx, vy, wz] = args.twist;
-    let wanted = sol.command_twist(Twist2 { vx, vy, wz }, icr.map(|p| Vector2::new(p.x, p.y)));
+    let twist = Twist2 { vx, vy, wz };
+    // Fix (`solve --twist 1e300,0,0` printed NaN speeds and exited 0): the
+    // twist is held to the same range as a drive command on the wire.
+    twist.check("--twist").context("out of range")?;
+    let wanted = sol.command_twist(twist, icr.map(|p| Vector2::new(p.x, p.y)));
     let mut core = ControlCore::new(model.clone(), sol.clone(), TerrainParams::default());
     let invalid = vec![crate::kinematics::WheelMeasurement::default(); model.len()];
     let out = core.tick(wanted, &invalid);

@@ -233,6 +233,8 @@ impl StatusDecoder {
 #[derive(Debug, Clone, Default)]
 pub struct FaultTracker {
     seen: HashSet<(u64, String)>,
+    /// The body agent the faults came from.
+    body: Option<newheel_schemas::InstanceId>,
 }
 
 impl FaultTracker {
@@ -243,17 +245,41 @@ impl FaultTracker {
     /// Takes every fault of `status` as already known; returns how many.
     pub fn prime(&mut self, status: &RobotStatus) -> usize {
         self.seen = status.faults.iter().map(Self::key).collect();
+        self.body = Some(status.instance);
         self.seen.len()
     }
 
-    /// The faults of `status` not in the previous log, oldest first.
+    /// The faults of `status` not in the previous log, oldest first. When
+    /// the status comes from another body agent than the last one, a fault
+    /// saying so comes first: the body restarted, and its odometry and
+    /// fault log with it.
+    ///
+    /// Fix (a recording across a body restart had its odometry jump back
+    /// to 0 with no event marking it).
     pub fn update(&mut self, status: &RobotStatus) -> Vec<Fault> {
-        let new = status
-            .faults
-            .iter()
-            .filter(|f| !self.seen.contains(&Self::key(f)))
-            .cloned()
-            .collect();
+        let mut new = Vec::new();
+        if let Some(old) = self.body
+            && old != status.instance
+        {
+            new.push(Fault {
+                t: status.t,
+                wheel: None,
+                kind: None,
+                message: format!(
+                    "body agent restarted (instance {old} -> {}): odometry and the fault log start again, now at x {:.3} m, y {:.3} m, θ {:.3} rad",
+                    status.instance, status.pose.x, status.pose.y, status.pose.theta
+                ),
+                detection: None,
+            });
+            self.seen.clear();
+        }
+        new.extend(
+            status
+                .faults
+                .iter()
+                .filter(|f| !self.seen.contains(&Self::key(f)))
+                .cloned(),
+        );
         self.prime(status);
         new
     }
@@ -534,6 +560,26 @@ mod tests {
             format_fault(&sample_status("r1").faults[0]),
             "t 10.00 s  w3 steer: steering motor stalled; switching to ackermann"
         );
+    }
+
+    /// Regression (a recording across a body restart had its odometry
+    /// jump back to 0 with no event marking it).
+    #[test]
+    fn a_body_restart_is_reported_as_a_fault() {
+        let mut s = sample_status("r1");
+        let mut tracker = FaultTracker::default();
+        tracker.prime(&s);
+        s.instance = newheel_schemas::InstanceId(0x99);
+        s.pose = Pose2::default();
+        let new = tracker.update(&s);
+        assert!(
+            new[0].message.starts_with("body agent restarted"),
+            "{new:?}"
+        );
+        assert!(new[0].message.contains("0000000000000099"), "{new:?}");
+        // The new body's own faults count as new, once.
+        assert_eq!(new.len(), 1 + s.faults.len());
+        assert!(tracker.update(&s).is_empty());
     }
 
     #[test]

@@ -27,8 +27,21 @@ use crate::geom::wrap_angle;
 pub struct WaitLimits {
     /// Give up after this long.
     pub wait_timeout: Duration,
-    /// Say so on stderr when no status has arrived for this long.
+    /// Give up when no status has arrived for this long.
     pub silence: Duration,
+    /// Give up when the robot has been immobile for this long.
+    pub immobile: Duration,
+}
+
+impl WaitLimits {
+    /// Gives up on a silent robot after 3 s, on an immobile one after 1 s.
+    pub fn new(wait_timeout: Duration) -> Self {
+        WaitLimits {
+            wait_timeout,
+            silence: Duration::from_secs(3),
+            immobile: Duration::from_secs(1),
+        }
+    }
 }
 
 /// How a `goto --wait` ended.
@@ -46,6 +59,18 @@ pub enum WaitOutcome {
     Replaced(Option<Pose2>),
     /// `wait_timeout` lapsed; the last status, if any.
     TimedOut(Option<Box<RobotStatus>>),
+    /// The robot stayed immobile (no wheels, or none that can move it) for
+    /// `limits.immobile`: it will not get there.
+    Immobile(Box<RobotStatus>),
+    /// The robot's body agent withdrew its liveliness token.
+    BodyGone,
+    /// No status for `after`; the last one, if any.
+    Silent {
+        /// The last status.
+        last: Option<Box<RobotStatus>>,
+        /// How long it was silent.
+        after: Duration,
+    },
     /// Ctrl-C.
     Interrupted,
 }
@@ -184,14 +209,21 @@ impl Progress {
 }
 
 /// Follows the statuses on `subscriber` until the commanded `goal` is
-/// reached, replaced, `limits.wait_timeout` lapses or `interrupt`
+/// reached or replaced, or the wait gives up: `limits.wait_timeout`
+/// lapses, the robot stays immobile, its body's token (on `bodies`, if
+/// given) goes, no status arrives for `limits.silence`, or `interrupt`
 /// resolves (Ctrl-C in the CLI).
+///
+/// Fix (`goto --wait` kept waiting on a robot that cannot move): it waited
+/// the whole 120 s for a robot with no wheels or no body, printing "mode
+/// immobile" hundreds of times, and ended with "it keeps going".
 ///
 /// # Errors
 ///
 /// The subscription ends, stdout fails, or `interrupt` fails.
 pub async fn wait_for_goal<I>(
     subscriber: &Subscriber<FifoChannelHandler<Sample>>,
+    bodies: Option<&Subscriber<FifoChannelHandler<Sample>>>,
     decoder: &mut StatusDecoder,
     goal: Pose2,
     limits: WaitLimits,
@@ -206,7 +238,7 @@ where
     let mut judge = GoalJudge::new(goal, started);
     let mut last: Option<Box<RobotStatus>> = None;
     let mut silence_deadline = started + limits.silence;
-    let mut silent = false;
+    let mut immobile_since: Option<Instant> = None;
     tokio::pin!(interrupt);
     loop {
         tokio::select! {
@@ -217,17 +249,31 @@ where
             () = tokio::time::sleep_until(give_up) => {
                 return Ok(WaitOutcome::TimedOut(last));
             }
-            () = tokio::time::sleep_until(silence_deadline), if !silent => {
-                progress.finish()?;
-                eprintln!("(no status for {}; still waiting)", secs(limits.silence));
-                silent = true;
+            () = tokio::time::sleep_until(silence_deadline) => {
+                return Ok(WaitOutcome::Silent { last, after: limits.silence });
+            }
+            Some(token) = next_token(bodies) => {
+                if token.kind() == zenoh::sample::SampleKind::Delete {
+                    return Ok(WaitOutcome::BodyGone);
+                }
             }
             sample = subscriber.recv_async() => {
                 let sample = sample.map_err(|_| anyhow::anyhow!("the status subscription ended"))?;
                 let Some(status) = decoder.decode(&sample).await else { continue };
                 let now = Instant::now();
                 silence_deadline = now + limits.silence;
-                silent = false;
+                if status.dof == 0 {
+                    // The body drops a goal it cannot reach at once; a
+                    // passing immobile configuration gets `limits.immobile`.
+                    let since = *immobile_since.get_or_insert(now);
+                    if status.goal.is_none()
+                        || now.saturating_duration_since(since) >= limits.immobile
+                    {
+                        return Ok(WaitOutcome::Immobile(Box::new(status)));
+                    }
+                } else {
+                    immobile_since = None;
+                }
                 match judge.judge(&status, now) {
                     Verdict::Reached => {
                         return Ok(WaitOutcome::Reached {
@@ -243,6 +289,14 @@ where
                 }
             }
         }
+    }
+}
+
+/// The next liveliness sample of `bodies`; never, without one.
+async fn next_token(bodies: Option<&Subscriber<FifoChannelHandler<Sample>>>) -> Option<Sample> {
+    match bodies {
+        Some(b) => b.recv_async().await.ok(),
+        None => std::future::pending().await,
     }
 }
 
@@ -290,6 +344,32 @@ pub(crate) fn report_wait(
             eprintln!(
                 "{robot} did not reach the goal within {} ({left}); it keeps going: `newheel stop {robot}` stops it",
                 secs(wait_timeout)
+            );
+            ExitCode::from(1)
+        }
+        WaitOutcome::Immobile(s) => {
+            eprintln!(
+                "{robot} cannot reach the goal: it is immobile (mode {}, {} of its wheels online); giving up",
+                s.mode.as_str(),
+                s.wheels.iter().filter(|w| w.online).count()
+            );
+            ExitCode::from(1)
+        }
+        WaitOutcome::BodyGone => {
+            eprintln!("{robot}'s body agent went away (its liveliness token vanished); giving up");
+            ExitCode::from(1)
+        }
+        WaitOutcome::Silent { last, after } => {
+            eprintln!(
+                "no status from {robot} for {}{}; giving up (is its body agent still running?)",
+                secs(*after),
+                match last {
+                    Some(s) => {
+                        let (d, _) = pose_error(s.pose, goal);
+                        format!(", last seen {d:.2} m from the goal")
+                    }
+                    None => String::new(),
+                }
             );
             ExitCode::from(1)
         }
@@ -419,15 +499,13 @@ mod tests {
         });
         let mut decoder =
             StatusDecoder::with_fallback(b.clone(), robot("t1"), Duration::from_secs(2));
-        let limits = WaitLimits {
-            wait_timeout: Duration::from_secs(8),
-            silence: Duration::from_secs(3),
-        };
+        let limits = WaitLimits::new(Duration::from_secs(8));
         let mut progress = Progress::new(false);
         let outcome = timeout(
             STEP,
             wait_for_goal(
                 &subscriber,
+                None,
                 &mut decoder,
                 goal(),
                 limits,
@@ -449,6 +527,7 @@ mod tests {
             STEP,
             wait_for_goal(
                 &subscriber,
+                None,
                 &mut decoder,
                 goal(),
                 limits,
@@ -467,6 +546,7 @@ mod tests {
             STEP,
             wait_for_goal(
                 &subscriber,
+                None,
                 &mut decoder,
                 other,
                 limits,

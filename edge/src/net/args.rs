@@ -278,6 +278,12 @@ impl ZenohArgs {
         if let Some(mode) = self.mode {
             insert(&mut config, "mode", &json_string(mode.as_str()))?;
         }
+        for e in &self.connect {
+            check_endpoint("--connect", e)?;
+        }
+        for e in &self.listen {
+            check_endpoint("--listen", e)?;
+        }
         if !self.connect.is_empty() {
             insert(&mut config, "connect/endpoints", &json_list(&self.connect))?;
         }
@@ -406,6 +412,52 @@ impl ZenohArgs {
         }
         Ok(())
     }
+}
+
+/// The link protocols newheel's Zenoh is built with.
+const PROTOCOLS: [&str; 4] = ["tcp", "tls", "udp", "unixsock-stream"];
+
+/// Checks an endpoint given on the command line: a protocol newheel's
+/// Zenoh speaks and, for the IP ones, `HOST:PORT` with a numeric port
+/// (Zenoh itself takes `tcp/127.0.0.1:notaport` and only fails to
+/// connect, silently).
+///
+/// Fix (a malformed endpoint gave the generic "is its body agent running"
+/// message).
+fn check_endpoint(flag: &'static str, endpoint: &str) -> Result<(), NetError> {
+    let bad = |reason: String| NetError::BadEndpoint {
+        flag,
+        endpoint: endpoint.to_owned(),
+        reason,
+    };
+    let Some((proto, rest)) = endpoint.split_once('/') else {
+        return Err(bad(
+            "an endpoint is PROTOCOL/ADDRESS, e.g. tcp/127.0.0.1:7447".to_owned(),
+        ));
+    };
+    if !PROTOCOLS.contains(&proto) {
+        return Err(bad(format!(
+            "unknown protocol {proto:?}; newheel speaks {}",
+            PROTOCOLS.join(", ")
+        )));
+    }
+    let address = rest.split(['?', '#']).next().unwrap_or_default();
+    if proto == "unixsock-stream" {
+        return if address.is_empty() {
+            Err(bad("the socket path is empty".to_owned()))
+        } else {
+            Ok(())
+        };
+    }
+    let Some((host, port)) = address.rsplit_once(':') else {
+        return Err(bad(format!("the address {address:?} is not HOST:PORT")));
+    };
+    if host.is_empty() {
+        return Err(bad("the host is empty".to_owned()));
+    }
+    port.parse::<u16>()
+        .map(|_| ())
+        .map_err(|_| bad(format!("the port {port:?} is not a number from 0 to 65535")))
 }
 
 /// Caps the transport's reassembly buffer at [`MAX_MESSAGE_BYTES`] unless
@@ -537,12 +589,41 @@ mod tests {
         );
     }
 
+    /// Regression (a malformed endpoint gave the generic "is its body
+    /// agent running" message): it is refused, naming what is wrong.
+    #[test]
+    fn malformed_endpoints_are_refused_with_the_reason() {
+        for (flag, e, why) in [
+            ("-e", "tcp/127.0.0.1:notaport", "port"),
+            ("-e", "tcp/127.0.0.1:70000", "port"),
+            ("-e", "foo", "PROTOCOL/ADDRESS"),
+            ("-e", "http/127.0.0.1:80", "unknown protocol"),
+            ("-l", "tcp/127.0.0.1", "HOST:PORT"),
+            ("-l", "tcp/:7447", "host"),
+        ] {
+            let err = parse(&[flag, e]).to_config().unwrap_err().to_string();
+            assert!(err.contains(why) && err.contains(e), "{e}: {err}");
+        }
+        for ok in [
+            "tcp/127.0.0.1:7447",
+            "tls/localhost:7447",
+            "tcp/[::1]:7447",
+            "udp/127.0.0.1:7447#iface=lo",
+            "unixsock-stream//tmp/zenoh.sock",
+        ] {
+            assert!(parse(&["-e", ok]).to_config().is_ok(), "{ok}");
+        }
+    }
+
     /// Regression (admin space answers in the default setup): `@/**`
     /// told anyone on the network a session's peers and configuration.
     /// Off unless asked for, read-only when on.
     #[test]
     fn admin_space_is_off_by_default_and_read_only_when_asked_for() {
-        assert_eq!(get(&parse(&[]).to_config().unwrap(), "adminspace/enabled"), false);
+        assert_eq!(
+            get(&parse(&[]).to_config().unwrap(), "adminspace/enabled"),
+            false
+        );
         let on = parse(&["--admin-space"]).to_config().unwrap();
         assert_eq!(get(&on, "adminspace/enabled"), true);
         assert_eq!(get(&on, "adminspace/permissions/write"), false);
@@ -555,7 +636,10 @@ mod tests {
     #[test]
     fn oversized_messages_are_dropped_by_the_transport() {
         let key = "transport/link/rx/max_message_size";
-        assert_eq!(get(&parse(&[]).to_config().unwrap(), key), MAX_MESSAGE_BYTES);
+        assert_eq!(
+            get(&parse(&[]).to_config().unwrap(), key),
+            MAX_MESSAGE_BYTES
+        );
         let dir = std::env::temp_dir().join(format!("newheel-msgsize-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let plain = dir.join("plain.json5");

@@ -45,25 +45,44 @@ pub use codec::{
     parameters_want_json, query_wants_json, reply_format,
 };
 pub use logging::init_logging;
-pub use session::{
-    listening_locators, open_listening, open_session, open_with_config, run_agent,
-};
+pub use session::{listening_locators, open_listening, open_session, open_with_config, run_agent};
 
 /// A per-process instance id (for liveliness keys): the start time in
-/// milliseconds since the Unix epoch in the top 48 bits and 16 random bits
-/// (from the OS's randomly keyed hasher and the pid) below. Instance ids
-/// therefore order by start time, which lets the older of two body agents
-/// of one robot keep it.
+/// microseconds since the Unix epoch in the top 52 bits (enough until
+/// 2112) and 12 random bits (from the OS's randomly keyed hasher and the
+/// pid) below. Instance ids therefore order by start time, which lets the
+/// older of two body agents of one robot keep it.
+///
+/// Fix (the earlier of two bodies started at once exited): with
+/// millisecond stamps, two bodies started within the same millisecond were
+/// ordered by their random bits, so the earlier one lost half the time.
 pub fn random_instance() -> newheel_schemas::InstanceId {
     use std::hash::{BuildHasher, Hasher};
     let mut h = std::collections::hash_map::RandomState::new().build_hasher();
     h.write_u32(std::process::id());
-    let ms = std::time::SystemTime::now()
+    let us = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_millis() as u64)
+        .map(|d| d.as_micros() as u64)
         .unwrap_or(0);
-    h.write_u64(ms);
-    newheel_schemas::InstanceId(((ms & 0xFFFF_FFFF_FFFF) << 16) | (h.finish() & 0xFFFF))
+    h.write_u64(us);
+    newheel_schemas::InstanceId(((us & ((1 << 52) - 1)) << 12) | (h.finish() & 0xFFF))
+}
+
+/// An error and its causes, `outer: inner: innermost` (a cause that its
+/// error already printed is not repeated).
+pub fn error_chain(err: &dyn std::error::Error) -> String {
+    let mut text = err.to_string();
+    let mut source = err.source();
+    while let Some(cause) = source {
+        let cause_text = cause.to_string();
+        // Some errors already print their source (`postcard: {0}`).
+        if !text.ends_with(&cause_text) {
+            text.push_str(": ");
+            text.push_str(&cause_text);
+        }
+        source = cause.source();
+    }
+    text
 }
 
 /// Why a Zenoh-side operation of newheel failed.
@@ -90,6 +109,16 @@ pub enum NetError {
         /// Zenoh's reason.
         #[source]
         source: zenoh::Error,
+    },
+    /// A `--connect` or `--listen` endpoint is malformed.
+    #[error("{flag} {endpoint:?}: {reason}")]
+    BadEndpoint {
+        /// The flag, `--connect` or `--listen`.
+        flag: &'static str,
+        /// The endpoint as given.
+        endpoint: String,
+        /// What is wrong with it.
+        reason: String,
     },
     /// A `--cfg` argument is not of the form `KEY:VALUE`.
     #[error("--cfg {arg:?} is not KEY:VALUE (a config path, a colon, a JSON5 value)")]

@@ -352,7 +352,8 @@ mod tests {
         // ...but a's admin space, off, answers nothing.
         let replies = timeout(
             STEP,
-            b.get(format!("@/{a_zid}/**")).timeout(Duration::from_millis(500)),
+            b.get(format!("@/{a_zid}/**"))
+                .timeout(Duration::from_millis(500)),
         )
         .await
         .unwrap()

@@ -88,6 +88,12 @@ pub enum RecordError {
     /// The MCAP library refused (a write failed, the file is not MCAP).
     #[error("MCAP")]
     Mcap(#[from] mcap::McapError),
+    /// The file does not begin with MCAP's magic bytes.
+    #[error("not an MCAP file: it does not begin with MCAP's magic bytes ({len} bytes long)")]
+    NotMcap {
+        /// The file's length, bytes.
+        len: usize,
+    },
     /// The recording holds no status of the robot asked for.
     #[error("the recording has no status of {robot}")]
     NoStatus {

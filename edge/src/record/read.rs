@@ -65,7 +65,13 @@ impl Recording {
     /// Reads a recording from its bytes with a linear (streaming) reader
     /// that needs no summary: a cut-off file yields every message up to
     /// its last complete chunk. Fails only when the file is not MCAP.
+    ///
+    /// Fix (replay of a file that is not MCAP exited 0): a file without
+    /// MCAP's leading magic read as an empty, cut-off recording.
     pub fn read(bytes: &[u8]) -> Result<Self, RecordError> {
+        if !bytes.starts_with(mcap::MAGIC) {
+            return Err(RecordError::NotMcap { len: bytes.len() });
+        }
         let complete = matches!(mcap::Summary::read(bytes), Ok(Some(_)));
         let stream = mcap::MessageStream::new_with_options(
             bytes,

@@ -2,7 +2,7 @@
 //! [`ModeSolution`], computed once per configuration.
 
 use nalgebra::Vector2;
-use newheel_schemas::{ModeRequest, MotionMode, Twist2, Vec2, WheelId};
+use newheel_schemas::{ModeRequest, MotionMode, Sig, Twist2, Vec2, WheelId};
 
 use super::drag::{DragProblem, TerrainParams};
 use super::loads::level_loads;
@@ -109,8 +109,12 @@ pub enum ModeError {
     /// Tricycle needs at least 3 wheels.
     #[error("tricycle mode needs at least 3 wheels; this robot has {0}")]
     TooFewWheels(usize),
-    /// The requested centre is not finite.
-    #[error("the ICR must be finite, got ({0}, {1})")]
+    /// The requested centre is not finite, or farther than
+    /// [`newheel_schemas::bounds::MAX_ICR_M`] from the body.
+    #[error(
+        "the ICR must be finite and within {} m of the body, got ({}, {}); for pure translation drive with a twist instead",
+        Sig(newheel_schemas::bounds::MAX_ICR_M), Sig(*.0), Sig(*.1)
+    )]
     BadIcr(f64, f64),
 }
 
@@ -215,8 +219,10 @@ pub fn solve_mode(
     icr: Option<Vec2>,
     terrain: TerrainParams,
 ) -> Result<ModeSolution, ModeError> {
+    // Fix (far ICR): an ICR of 1e154 or more silently turned ackermann
+    // into omni, and 1.7e308 into immobile.
     if let Some(p) = icr
-        && !p.is_finite()
+        && p.check("icr", newheel_schemas::bounds::MAX_ICR_M).is_err()
     {
         return Err(ModeError::BadIcr(p.x, p.y));
     }
@@ -682,6 +688,31 @@ mod tests {
         );
         assert_relative_eq!(t.vx, 0.0, epsilon = 1e-12);
         assert_relative_eq!(t.vy, 0.0, epsilon = 1e-12);
+    }
+
+    /// Regression (far ICR): 1e154 turned ackermann into omni and 1.7e308
+    /// into immobile; an ICR beyond 1e4 m is refused with the reason.
+    #[test]
+    fn far_icr_is_refused_with_the_reason() {
+        let m = build(square());
+        for (x, y) in [(1e300, 0.0), (0.0, 1e154), (1.7e308, 0.0), (1e4 + 1.0, 0.0)] {
+            for req in [ModeRequest::Omni, ModeRequest::Ackermann, ModeRequest::Diff] {
+                let e =
+                    solve_mode(&m, req, Some(Vec2 { x, y }), TerrainParams::default()).unwrap_err();
+                let text = e.to_string();
+                assert!(text.contains("within 10000 m"), "{text}");
+                assert!(text.len() < 200, "{text}");
+            }
+        }
+        assert!(
+            solve_mode(
+                &m,
+                ModeRequest::Ackermann,
+                Some(Vec2 { x: -0.3, y: 1e3 }),
+                TerrainParams::default()
+            )
+            .is_ok()
+        );
     }
 
     /// Regression (one wheel reported as omni with 3 DOF).

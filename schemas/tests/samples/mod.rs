@@ -5,12 +5,12 @@
 #![allow(dead_code)]
 
 use newheel_schemas::{
-    Refusals,
     ActuatorCommand, Adaptation, Command, CommandReply, Coupling, DetectedBy, Detection, Detector,
     DriveCommand, ErrorCode, Evidence, FailCommand, FailureFlags, FailureKind, Fault, FaultBits,
     FaultDetection, GotoCommand, InstanceId, ModeCommand, ModeRequest, MotionMode, Mount,
-    PROTOCOL_VERSION, Pose2, RobotId, RobotStatus, SensorReading, SimReply, SimRequest, Twist2,
-    Vec2, WheelCommand, WheelId, WheelInfo, WheelLimits, WheelSetpoint, WheelState, WheelStatus,
+    PROTOCOL_VERSION, Pose2, Refusals, RobotId, RobotStatus, SensorReading, SimReply, SimRequest,
+    Twist2, Vec2, WheelCommand, WheelId, WheelInfo, WheelLimits, WheelSetpoint, WheelState,
+    WheelStatus,
 };
 
 pub fn robot() -> RobotId {
