@@ -649,6 +649,42 @@ fn forged_state_lockout_far_jumps_are_refused_and_the_real_stream_goes_on() {
     let s = w.body.status(w.t);
     let w1 = s.wheels.iter().find(|x| x.id.as_str() == "w1").unwrap();
     assert!(w1.online && w1.speed > 0.1, "{w1:?}");
-    assert!((w1.heading - 2.0).abs() > 0.5, "the forged heading was taken");
+    assert!(
+        (w1.heading - 2.0).abs() > 0.5,
+        "the forged heading was taken"
+    );
     assert!(!s.faults.iter().any(|f| f.message.contains("w1 lost")));
+}
+
+/// Regression (far ICR, twice the speed limit): with an ICR far out, a
+/// drive moved the robot at the wheels' own limit, twice the body's. The
+/// body's limit holds after mode projection, whatever the centre.
+#[test]
+fn far_icr_the_body_speed_limit_holds_after_projection() {
+    let mut w = World::square();
+    let limit = w.body.config().planner.max_speed;
+    for icr in [(0.0, 1e4), (-9e3, 0.0), (0.0, 0.0)] {
+        let r = w.command(Command::Mode(ModeCommand {
+            mode: ModeRequest::Omni,
+            icr: Some(newheel_schemas::Vec2 { x: icr.0, y: icr.1 }),
+        }));
+        assert!(matches!(r, CommandReply::Ack { .. }), "{r:?}");
+        w.command(Command::Drive(DriveCommand {
+            vx: 0.4,
+            vy: 0.0,
+            wz: 0.5,
+            duration: None,
+        }));
+        w.run_for(2.0);
+        let s = w.body.status(w.t);
+        let v = s.twist.vx.hypot(s.twist.vy);
+        assert!(v <= limit * 1.05, "icr {icr:?}: {v} m/s over {limit}");
+        assert!(
+            s.twist.wz.abs() <= w.body.config().planner.max_yaw_rate * 1.05,
+            "{:?}",
+            s.twist
+        );
+        w.command(Command::Stop);
+        w.run_for(1.0);
+    }
 }
