@@ -515,8 +515,10 @@ mod tests {
     /// wheel grants at most its own maximum, counted from arrival.
     #[test]
     fn lifetime_bound_is_the_wheels_own_counted_from_arrival() {
-        let mut cfg = ControllerConfig::default();
-        cfg.max_lifetime = 0.5;
+        let mut cfg = ControllerConfig {
+            max_lifetime: 0.5,
+            ..ControllerConfig::default()
+        };
         let c = LocalController::new(cfg, WheelLimits::default(), 0.0);
         let mut s = sp(1, 0.0, 0.5);
         s.lifetime = 3600.0;

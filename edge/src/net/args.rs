@@ -260,6 +260,12 @@ impl ZenohArgs {
     /// [`NetError::ConfigValue`] if an endpoint or a `--cfg` value is
     /// invalid, [`NetError::BadCfgArg`] if a `--cfg` is not `KEY:VALUE`.
     pub fn to_config(&self) -> Result<Config, NetError> {
+        for e in &self.connect {
+            check_endpoint("--connect", e)?;
+        }
+        for e in &self.listen {
+            check_endpoint("--listen", e)?;
+        }
         let mut config = match &self.config {
             Some(path) => Config::from_file(path).map_err(|source| NetError::ConfigFile {
                 path: path.clone(),
@@ -277,12 +283,6 @@ impl ZenohArgs {
 
         if let Some(mode) = self.mode {
             insert(&mut config, "mode", &json_string(mode.as_str()))?;
-        }
-        for e in &self.connect {
-            check_endpoint("--connect", e)?;
-        }
-        for e in &self.listen {
-            check_endpoint("--listen", e)?;
         }
         if !self.connect.is_empty() {
             insert(&mut config, "connect/endpoints", &json_list(&self.connect))?;
