@@ -16,10 +16,10 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
-use newheel_edge::net::{
+use newheel_net::{
     NetError, decode_payload, decode_sample, encode_payload, format_of, parameters_want_json,
 };
-use newheel_edge::refusals::RefusalLog;
+use newheel_core::refusals::RefusalLog;
 use newheel_schemas::{
     CodecError, Command, CommandReply, DriveCommand, ErrorCode, InstanceId, Refusals, RobotStatus,
     WheelId, WheelInfo, WheelState, WireFormat, keys,
@@ -381,7 +381,7 @@ pub async fn run(
                 }
                 Err(e) => refused.note(
                     RefusalKind::State,
-                    format_args!("{wheel}: {}", newheel_edge::net::error_chain(&e)),
+                    format_args!("{wheel}: {}", newheel_net::error_chain(&e)),
                 ),
             }
         })
@@ -402,7 +402,7 @@ pub async fn run(
                 }
                 slot.wake.notify_one();
             }
-            Err(e) => refused.note(RefusalKind::CmdVel, newheel_edge::net::error_chain(&e)),
+            Err(e) => refused.note(RefusalKind::CmdVel, newheel_net::error_chain(&e)),
         })
         .await
         .map_err(anyhow::Error::from_boxed)
@@ -521,12 +521,12 @@ pub async fn run(
                     Some(p) => match decode_payload::<Command>(p, query.encoding().unwrap_or(&zenoh::bytes::Encoding::default())) {
                         Ok(cmd) => core.command(clock.now(), cmd, &mut actions),
                         Err(e) => {
-                            refusals.note(RefusalKind::Command, newheel_edge::net::error_chain(&e));
+                            refusals.note(RefusalKind::Command, newheel_net::error_chain(&e));
                             let code = match &e {
                                 NetError::Codec(CodecError::Range(_)) => ErrorCode::OutOfRange,
                                 _ => ErrorCode::Malformed,
                             };
-                            CommandReply::error(code, newheel_edge::net::error_chain(&e))
+                            CommandReply::error(code, newheel_net::error_chain(&e))
                         }
                     },
                 };

@@ -4,8 +4,8 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::Parser;
-use newheel_edge::description::RobotDescription;
-use newheel_edge::net::ZenohArgs;
+use newheel_formats::description::RobotDescription;
+use newheel_net::ZenohArgs;
 use newheel_schemas::RobotId;
 use newheel_schemas::bounds::{
     DEFAULT_SETPOINT_LIFETIME_S, MAX_RATE_RADPS, Range, SETPOINT_LIFETIME_S, SPEED_LIMIT_MPS,
@@ -122,7 +122,7 @@ impl Args {
         }
         Ok(BodyAgentConfig::new(
             core,
-            newheel_edge::net::random_instance(),
+            newheel_net::random_instance(),
         ))
     }
 }

@@ -1,8 +1,8 @@
 //! Operator commands (`newheel/<robot>/cmd`). Every command is validated
 //! in full before anything changes: a refused command changes nothing.
 
-use newheel_edge::geom::wrap_angle;
-use newheel_edge::strategy::solve_mode;
+use newheel_core::geom::wrap_angle;
+use newheel_core::strategy::solve_mode;
 use newheel_schemas::bounds::Sig;
 use newheel_schemas::{
     Command, CommandReply, DriveCommand, ErrorCode, FailureFlags, FailureKind, Pose2, Validate,
@@ -190,7 +190,7 @@ impl BodyCore {
                 let angle = entry
                     .and_then(|e| {
                         e.state
-                            .map(|s| newheel_edge::geom::wrap_angle(s.heading - e.info.mount.yaw))
+                            .map(|s| newheel_core::geom::wrap_angle(s.heading - e.info.mount.yaw))
                     })
                     .unwrap_or(0.0);
                 if let Some(e) = self.roster.get_mut(&f.wheel) {

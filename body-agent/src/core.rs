@@ -10,16 +10,16 @@
 
 use std::collections::VecDeque;
 
-use newheel_edge::refusals::RefusalLog;
+use newheel_core::refusals::RefusalLog;
 use newheel_schemas::Refusals;
 use newheel_schemas::bounds::{MAX_SEQ_JUMP, SETPOINT_LIFETIME_S};
 
-use newheel_edge::detect::{BodyDetection, BodyDetectorConfig, BodyDetectors, Observation};
-use newheel_edge::kinematics::{Odometry, WheelMeasurement, wheel_feedforward};
-use newheel_edge::model::{BodyParams, RobotModel};
-use newheel_edge::planner::{Planner, PlannerConfig, limit_speed, rate_limit};
-use newheel_edge::strategy::{ModeSolution, TerrainParams, solve_mode};
-use newheel_edge::tick::ControlCore;
+use newheel_core::detect::{BodyDetection, BodyDetectorConfig, BodyDetectors, Observation};
+use newheel_core::kinematics::{Odometry, WheelMeasurement, wheel_feedforward};
+use newheel_core::model::{BodyParams, RobotModel};
+use newheel_core::planner::{Planner, PlannerConfig, limit_speed, rate_limit};
+use newheel_core::strategy::{ModeSolution, TerrainParams, solve_mode};
+use newheel_core::tick::ControlCore;
 use newheel_schemas::{
     CommandReply, DriveCommand, FailureKind, Fault, FaultDetection, InstanceId, ModeRequest,
     MotionMode, Pose2, RobotId, Twist2, Vec2, WheelId, WheelInfo, WheelSetpoint, WheelState,

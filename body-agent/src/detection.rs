@@ -4,7 +4,7 @@
 //! - **the wheel's own detectors**: its flags arrive with its state (the
 //!   body reconfigures at once) and the evidence with its info, fetched
 //!   right after;
-//! - **the body's detectors** ([`newheel_edge::detect`]) run every tick on
+//! - **the body's detectors** ([`newheel_core::detect`]) run every tick on
 //!   what the wheels measure against what the body commanded, and flag a
 //!   wheel that reports nothing (a silently dead module).
 //!
@@ -14,8 +14,8 @@
 //! detection is logged in the status `faults` with who found it, the
 //! evidence and what was done, and kept in [`BodyCore::detections`].
 
-use newheel_edge::detect::{BodyDetectors, Observation};
-use newheel_edge::geom::wrap_angle;
+use newheel_core::detect::{BodyDetectors, Observation};
+use newheel_core::geom::wrap_angle;
 use newheel_schemas::{
     Adaptation, DetectedBy, Detection, Evidence, FailureKind, FaultDetection, WheelId,
 };

@@ -8,7 +8,7 @@ use newheel_body_agent::args::Args;
 
 #[tokio::main(flavor = "multi_thread", worker_threads = 2)]
 async fn main() -> ExitCode {
-    newheel_edge::net::init_logging();
+    newheel_net::init_logging();
     let args = Args::parse();
     let config = match args.to_config() {
         Ok(c) => c,
@@ -17,7 +17,7 @@ async fn main() -> ExitCode {
             return ExitCode::from(1);
         }
     };
-    newheel_edge::net::run_agent("body-agent", &args.zenoh, |session, shutdown| {
+    newheel_net::run_agent("body-agent", &args.zenoh, |session, shutdown| {
         newheel_body_agent::run(config, session, shutdown)
     })
     .await

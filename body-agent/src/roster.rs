@@ -4,7 +4,7 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
-use newheel_edge::model::{BodyParams, ModelError, RobotModel, Wheel};
+use newheel_core::model::{BodyParams, ModelError, RobotModel, Wheel};
 use newheel_schemas::{
     Adaptation, Detector, FailureFlags, FailureKind, InstanceId, PROTOCOL_VERSION, RobotId,
     WheelId, WheelInfo, WheelState,

@@ -1,6 +1,6 @@
 //! The robot's status as the body sees it.
 
-use newheel_edge::geom::icr_of;
+use newheel_core::geom::icr_of;
 use newheel_schemas::{PROTOCOL_VERSION, RobotStatus, Vec2, WheelStatus};
 
 use crate::core::BodyCore;

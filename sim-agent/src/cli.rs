@@ -6,10 +6,11 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
-use newheel_edge::cli::{emit, parse_triple};
+use newheel_net::out::emit;
+use newheel_net::parse::parse_triple;
 use newheel_schemas::FailureKind;
 
-use newheel_edge::record::Recorder;
+use newheel_formats::record::Recorder;
 
 use crate::run::{RunResult, run_fast, run_fast_recorded};
 use crate::scenario::{Detectors, FailureEvent, Scenario, list};
@@ -344,18 +345,18 @@ fn serve(args: &ServeArgs) -> Result<ExitCode> {
         .context("starting the async runtime")?;
     rt.block_on(async {
         let zargs = match &args.config {
-            Some(file) => newheel_edge::net::ZenohArgs {
+            Some(file) => newheel_net::ZenohArgs {
                 config: Some(file.clone()),
                 ..Default::default()
             },
             None => {
-                let mut z = newheel_edge::net::ZenohArgs::loopback_test(false, vec![]);
-                z.mode = Some(newheel_edge::net::Mode::Router);
+                let mut z = newheel_net::ZenohArgs::loopback_test(false, vec![]);
+                z.mode = Some(newheel_net::Mode::Router);
                 z.listen = vec![args.listen.clone()];
                 z
             }
         };
-        let session = newheel_edge::net::open_session(&zargs).await?;
+        let session = newheel_net::open_session(&zargs).await?;
         match &args.config {
             Some(file) => eprintln!("simulator serving with {} (Ctrl-C to stop)", file.display()),
             None => eprintln!("simulator serving on {} (Ctrl-C to stop)", args.listen),

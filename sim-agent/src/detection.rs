@@ -13,7 +13,7 @@
 //! Both use the very state machines the agents run (see [`crate::fast`]).
 
 use newheel_body_agent::BodyConfig;
-use newheel_edge::model::RobotModel;
+use newheel_core::model::RobotModel;
 use newheel_schemas::{
     Command, DetectedBy, DriveCommand, FailureFlags, FailureKind, GotoCommand, Pose2,
 };

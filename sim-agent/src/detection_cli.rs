@@ -8,7 +8,8 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use newheel_edge::cli::{emit, parse_triple};
+use newheel_net::out::emit;
+use newheel_net::parse::parse_triple;
 use newheel_schemas::{FailureKind, Pose2, WheelId};
 
 use crate::detection::{DETECTION_GOAL_S, HealthyRun, MatrixCell, healthy_run, matrix_cell};

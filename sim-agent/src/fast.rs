@@ -9,8 +9,8 @@
 //! once, an ejection request releases the module in the physics.
 
 use newheel_body_agent::{BodyAction, BodyConfig, BodyCore, BodyEvent};
-use newheel_edge::model::RobotModel;
-use newheel_edge::record::Event;
+use newheel_core::model::RobotModel;
+use newheel_formats::record::Event;
 use newheel_schemas::{Command, CommandReply, Coupling, InstanceId, Mount, Pose2, WheelId};
 use newheel_wheel_agent::core::{WheelAction, WheelCore, WheelCoreConfig, WheelEvent};
 use newheel_wheel_agent::detect::DetectorConfig;

@@ -16,7 +16,7 @@
 //!   the silent-failure matrix and healthy false-alarm runs
 //!   (`sim-agent detection`).
 //! - [`trace`] / [`plot`] — what a run records, and its SVG plot
-//!   (re-exported from `newheel_edge`).
+//!   (re-exported from `newheel_formats`).
 //! - [`cli`] — the `sim-agent` command line.
 
 pub mod cli;
@@ -30,6 +30,6 @@ pub mod scenario;
 pub mod server;
 pub mod terrain;
 
-/// The trajectory trace and its plot now live in `newheel_edge` (so that
+/// The trajectory trace and its plot now live in `newheel_formats` (so that
 /// `newheel replay` can plot a recording); re-exported under their old paths.
-pub use newheel_edge::{plot, trace};
+pub use newheel_formats::{plot, trace};

@@ -5,6 +5,6 @@ use std::process::ExitCode;
 use clap::Parser;
 
 fn main() -> ExitCode {
-    newheel_edge::net::init_logging();
+    newheel_net::init_logging();
     newheel_sim_agent::cli::main_with(newheel_sim_agent::cli::Cli::parse())
 }

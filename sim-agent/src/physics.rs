@@ -27,8 +27,8 @@
 //! 5. **Integration** of the body's velocity and pose.
 
 use nalgebra::{Matrix2, Vector2};
-use newheel_edge::geom::{rotate, unit, wrap_angle};
-use newheel_edge::model::{GRAVITY, RobotModel};
+use newheel_core::geom::{rotate, unit, wrap_angle};
+use newheel_core::model::{GRAVITY, RobotModel};
 use newheel_schemas::{
     ActuatorCommand, FaultBits, Mount, Pose2, RobotId, SensorReading, WheelId, WheelLimits,
 };
@@ -576,7 +576,7 @@ pub fn step(robot: &mut Robot, terrain: &Terrain, dt: f64) {
 mod tests {
     use super::*;
     use crate::terrain::Preset;
-    use newheel_edge::description::RobotDescription;
+    use newheel_formats::description::RobotDescription;
 
     fn square() -> Robot {
         let path =

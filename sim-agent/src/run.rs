@@ -3,10 +3,10 @@
 //! per-functional-wheel peak and mean force, and drive energy.
 
 use newheel_body_agent::BodyConfig;
-use newheel_edge::description::RobotDescription;
-use newheel_edge::geom::wrap_angle;
-use newheel_edge::model::RobotModel;
-use newheel_edge::record::{Event, RecordError, Recorder};
+use newheel_formats::description::RobotDescription;
+use newheel_core::geom::wrap_angle;
+use newheel_core::model::RobotModel;
+use newheel_formats::record::{Event, RecordError, Recorder};
 use newheel_schemas::{
     Command, CommandReply, DetectedBy, Detector, FailureKind, GotoCommand, MotionMode, Pose2,
     WheelCommand, WheelId,
@@ -142,7 +142,7 @@ pub enum RunError {
         scenario: String,
         /// Why.
         #[source]
-        source: Box<newheel_edge::description::DescriptionError>,
+        source: Box<newheel_formats::description::DescriptionError>,
     },
     /// The robot file could not be read.
     #[error("scenario {scenario}: robot: {reason}")]
@@ -167,7 +167,7 @@ pub enum RunError {
         scenario: String,
         /// Why.
         #[source]
-        source: newheel_edge::record::RecordError,
+        source: newheel_formats::record::RecordError,
     },
     /// The body refused the goal.
     #[error("scenario {scenario}, phase {phase}: the body refused the goal: {reason}")]
@@ -182,11 +182,11 @@ pub enum RunError {
 }
 
 /// Loads a robot from a description file (`.toml`) or from URDF following
-/// newheel's convention (`.urdf`, see `newheel_edge::urdf`).
+/// newheel's convention (`.urdf`, see `newheel_formats::urdf`).
 pub fn load_robot(path: &std::path::Path) -> anyhow::Result<RobotModel> {
     use anyhow::Context as _;
     if path.extension().is_some_and(|e| e == "urdf") {
-        newheel_edge::urdf::load_urdf(path).with_context(|| format!("reading {}", path.display()))
+        newheel_formats::urdf::load_urdf(path).with_context(|| format!("reading {}", path.display()))
     } else {
         Ok(RobotDescription::load_model(path)?)
     }

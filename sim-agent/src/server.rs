@@ -11,7 +11,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
-use newheel_edge::net::{decode_sample, encode_payload};
+use newheel_net::{decode_sample, encode_payload};
 use newheel_schemas::{ActuatorCommand, Coupling, Mount, WheelId, WireFormat, keys};
 use tokio::time::MissedTickBehavior;
 use zenoh::Session;
@@ -129,7 +129,7 @@ pub async fn serve(
         .callback(move |query| {
             use zenoh::Wait as _;
             let reply = match query.payload().map(|p| {
-                newheel_edge::net::decode_payload::<newheel_schemas::SimRequest>(
+                newheel_net::decode_payload::<newheel_schemas::SimRequest>(
                     p,
                     query
                         .encoding()
@@ -152,7 +152,7 @@ pub async fn serve(
                     },
                 },
             };
-            let format = newheel_edge::net::reply_format(&query);
+            let format = newheel_net::reply_format(&query);
             if let Ok((payload, encoding)) = encode_payload(&reply, format)
                 && let Err(e) = query
                     .reply(keys::sim_ctl(), payload)
@@ -259,7 +259,7 @@ impl World {
         use newheel_schemas::{FailureKind, SimRequest};
         match req {
             SimRequest::Spawn { description, pose } => {
-                let d = newheel_edge::description::RobotDescription::parse(
+                let d = newheel_formats::description::RobotDescription::parse(
                     &description,
                     "spawn request",
                 )

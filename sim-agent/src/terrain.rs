@@ -13,7 +13,7 @@
 //! (least friction); dragged sideways it also ploughs (most friction), more
 //! so on soft ground. They are modelling assumptions, not measurements.
 
-use newheel_edge::strategy::TerrainParams;
+use newheel_core::strategy::TerrainParams;
 use serde::{Deserialize, Serialize};
 
 /// A named ground preset.

@@ -22,7 +22,7 @@ fn goal() -> Pose2 {
     }
 }
 
-fn robot(name: &str) -> newheel_edge::model::RobotModel {
+fn robot(name: &str) -> newheel_core::model::RobotModel {
     load_robot(&scenario_dir().join(format!("../robots/{name}.toml"))).unwrap()
 }
 

@@ -38,7 +38,7 @@ async fn omni_4_distributed_ends_where_fast_mode_does() {
     assert_eq!(dist.modes, fast.modes);
     assert!(trace.samples.len() > 100);
     // Recorded over Zenoh: every channel, closed cleanly.
-    let rec = newheel_edge::record::Recording::open(opts.record.as_ref().unwrap()).unwrap();
+    let rec = newheel_formats::record::Recording::open(opts.record.as_ref().unwrap()).unwrap();
     assert!(rec.complete);
     for topic in [
         "newheel/r1/status",

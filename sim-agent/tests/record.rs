@@ -6,7 +6,7 @@
 
 use std::io::Cursor;
 
-use newheel_edge::record::{Recorder, Recording};
+use newheel_formats::record::{Recorder, Recording};
 use newheel_sim_agent::run::{RunResult, run_fast_recorded};
 use newheel_sim_agent::scenario::Scenario;
 
@@ -116,7 +116,7 @@ fn omni_4_recording_reads_back() {
     let d = (last.x - result.final_pose.x).hypot(last.y - result.final_pose.y);
     assert!(d < 0.05, "replayed end {last:?} vs {:?}", result.final_pose);
     assert_eq!(trace.wheel_ids, WHEELS);
-    newheel_edge::plot::render_svg(&trace).unwrap();
+    newheel_formats::plot::render_svg(&trace).unwrap();
 
     // A file cut off mid-way still reads up to its last complete chunk.
     let cut = Recording::read(&bytes[..bytes.len() / 2]).unwrap();

@@ -197,7 +197,7 @@ fn same_seed_same_trajectory_bit_for_bit() {
 fn robot_from_urdf_runs_like_its_description() {
     let mut s = Scenario::load("omni-4").unwrap();
     let model = newheel_sim_agent::run::load_robot(&s.robot).unwrap();
-    let urdf = newheel_edge::urdf::to_urdf_string(&model).unwrap();
+    let urdf = newheel_formats::urdf::to_urdf_string(&model).unwrap();
     let path = std::env::temp_dir().join(format!("newheel-sim-{}.urdf", std::process::id()));
     std::fs::write(&path, urdf).unwrap();
     s.robot = path.clone();

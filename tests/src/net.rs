@@ -11,7 +11,7 @@ use std::process::{Command as Process, Stdio};
 use std::time::{Duration, Instant};
 
 use newheel_body_agent::{BodyAgentConfig, BodyConfig};
-use newheel_edge::net::{
+use newheel_net::{
     ZenohArgs, decode_sample, encode_payload, listening_locators, open_session, random_instance,
 };
 use newheel_schemas::{
@@ -58,7 +58,7 @@ impl Hub {
     /// [`Hub::start`] with extra `--cfg KEY:VALUE` overrides.
     pub async fn start_with(cfg: Vec<String>) -> Hub {
         let mut args = ZenohArgs::loopback_test(true, vec![]);
-        args.mode = Some(newheel_edge::net::Mode::Router);
+        args.mode = Some(newheel_net::Mode::Router);
         args.cfg = cfg;
         let session = within("opening the hub", open_session(&args))
             .await

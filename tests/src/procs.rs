@@ -8,7 +8,7 @@
 use std::process::{Command as Process, Stdio};
 use std::time::Instant;
 
-use newheel_edge::net::decode_sample;
+use newheel_net::decode_sample;
 use newheel_schemas::{
     Command, CommandReply, DriveCommand, RobotId, RobotStatus, WheelState, keys,
 };

@@ -10,7 +10,7 @@
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use newheel_edge::net::{
+use newheel_net::{
     Mode, ZenohArgs, decode_sample, encode_payload, listening_locators, open_session,
     open_with_config,
 };

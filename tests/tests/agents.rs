@@ -158,7 +158,7 @@ async fn moving_a_wheel_between_robots_reconfigures_both_without_crosstalk() {
     .await
     .unwrap();
     let sample = within("a3 state", states.recv_async()).await.unwrap();
-    let state: WheelState = newheel_edge::net::decode_sample(&sample).unwrap();
+    let state: WheelState = newheel_net::decode_sample(&sample).unwrap();
     assert!(state.setpoint_seq > 0 && !state.holding, "{state:?}");
 }
 
@@ -324,7 +324,7 @@ async fn wheels_stop_within_the_setpoint_lifetime_when_the_body_vanishes() {
             .nth(3)
             .unwrap()
             .to_owned();
-        let st: WheelState = newheel_edge::net::decode_sample(&sample).unwrap();
+        let st: WheelState = newheel_net::decode_sample(&sample).unwrap();
         if st.holding {
             holding_at.entry(id.clone()).or_insert(killed.elapsed());
         }

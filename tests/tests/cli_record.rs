@@ -7,7 +7,7 @@
 use std::path::Path;
 use std::time::Duration;
 
-use newheel_edge::record::Recording;
+use newheel_formats::record::Recording;
 use newheel_tests::bin;
 use newheel_tests::net::{Hub, online, spawn_body, spawn_wheel, wait_status};
 

@@ -16,7 +16,7 @@ use std::path::PathBuf;
 use std::process::{Command as Process, Stdio};
 use std::time::{Duration, Instant};
 
-use newheel_edge::net::{Mode, ZenohArgs, open_session};
+use newheel_net::{Mode, ZenohArgs, open_session};
 use newheel_schemas::{Command, GotoCommand, WheelLimits, WireFormat};
 use newheel_tests::net::{Hub, STEP, command, online, status, within};
 use newheel_tests::procs::{

@@ -9,7 +9,7 @@
 
 use std::time::{Duration, Instant};
 
-use newheel_edge::net::{decode_sample, encode_payload};
+use newheel_net::{decode_sample, encode_payload};
 use newheel_schemas::{
     Command, CommandReply, DriveCommand, FailureFlags, InstanceId, Mount, PROTOCOL_VERSION,
     RobotId, RobotStatus, WheelId, WheelInfo, WheelLimits, WheelSetpoint, WheelState, WireFormat,

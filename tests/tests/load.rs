@@ -6,7 +6,7 @@
 
 use std::time::{Duration, Instant};
 
-use newheel_edge::net::{decode_sample, encode_payload};
+use newheel_net::{decode_sample, encode_payload};
 use newheel_schemas::{Command, DriveCommand, RobotId, WheelId, WheelSetpoint, WireFormat, keys};
 use newheel_tests::net::{Hub, spawn_body_process, spawn_wheel, wait_status};
 

@@ -8,9 +8,9 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;
 
-use newheel_edge::description::RobotDescription;
-use newheel_edge::model::RobotModel;
-use newheel_edge::urdf::{
+use newheel_formats::description::RobotDescription;
+use newheel_core::model::RobotModel;
+use newheel_formats::urdf::{
     BASE_LINK, MOUNT_HEIGHT_PER_RADIUS, UrdfError, from_urdf, from_urdf_str, load_urdf, to_urdf,
     to_urdf_string,
 };
@@ -137,7 +137,7 @@ fn every_example_is_urdf_with_its_wheels_at_their_mounts() {
             }
         }
         // And back: the same wheels.
-        let model = newheel_edge::urdf::from_urdf(&robot).unwrap();
+        let model = newheel_formats::urdf::from_urdf(&robot).unwrap();
         assert_eq!(model.len(), n, "{name}");
         assert_check_urdf_accepts(name, &text);
     }
@@ -227,7 +227,7 @@ async fn the_live_configuration_of_a_running_robot() {
     body.stop().await;
 }
 
-// The library's conventions and errors (newheel_edge::urdf).
+// The library's conventions and errors (newheel_formats::urdf).
 
 #[test]
 fn structure_follows_the_convention() {

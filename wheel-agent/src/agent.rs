@@ -8,8 +8,8 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
-use newheel_edge::net::{decode_sample, encode_payload, reply_format};
-use newheel_edge::refusals::RefusalLog;
+use newheel_net::{decode_sample, encode_payload, reply_format};
+use newheel_core::refusals::RefusalLog;
 use newheel_schemas::{Coupling, InstanceId, RobotId, WheelInfo, WheelSetpoint, WireFormat, keys};
 use tokio::sync::{Notify, mpsc, watch};
 use tokio::time::MissedTickBehavior;
@@ -191,7 +191,7 @@ async fn join(
                     }
                     sink.wake.notify_one();
                 }
-                Err(e) => sink.refuse(&wheel, newheel_edge::net::error_chain(&e)),
+                Err(e) => sink.refuse(&wheel, newheel_net::error_chain(&e)),
             },
         )
         .await

@@ -1,8 +1,8 @@
 //! Command-line arguments of `wheel-agent`.
 
 use clap::{Parser, ValueEnum};
-use newheel_edge::cli::{parse_pair, parse_triple};
-use newheel_edge::net::ZenohArgs;
+use newheel_net::parse::{parse_pair, parse_triple};
+use newheel_net::ZenohArgs;
 use newheel_schemas::bounds::{
     self, DEFAULT_SETPOINT_LIFETIME_S, SETPOINT_LIFETIME_S, STATE_PERIOD_S,
 };
@@ -137,7 +137,7 @@ impl Args {
         };
         let mut core = WheelCoreConfig::new(
             self.id.clone(),
-            newheel_edge::net::random_instance(),
+            newheel_net::random_instance(),
             limits,
         );
         core.state_period = 1.0 / self.state_rate;

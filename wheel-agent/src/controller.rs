@@ -125,7 +125,7 @@ pub struct LocalController {
 }
 
 fn wrap(a: f64) -> f64 {
-    newheel_edge::geom::wrap_angle(a)
+    newheel_core::geom::wrap_angle(a)
 }
 
 impl LocalController {

@@ -4,7 +4,7 @@
 
 use std::collections::BTreeSet;
 
-use newheel_edge::refusals::RefusalLog;
+use newheel_core::refusals::RefusalLog;
 use newheel_schemas::{
     ActuatorCommand, Coupling, Detection, Detector, FailureFlags, FailureKind, InstanceId,
     PROTOCOL_VERSION, RobotId, SensorReading, WheelId, WheelInfo, WheelLimits, WheelSetpoint,
@@ -474,7 +474,7 @@ impl WheelCore {
                     instance: self.cfg.instance,
                     seq: self.state_seq,
                     stamp: now,
-                    heading: newheel_edge::geom::wrap_angle(c.mount.yaw + s.steer_angle),
+                    heading: newheel_core::geom::wrap_angle(c.mount.yaw + s.steer_angle),
                     speed: s.wheel_speed,
                     heading_rate: s.steer_rate,
                     current: s.current,

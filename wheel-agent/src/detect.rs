@@ -16,7 +16,7 @@
 //! and drive detectors run only while a setpoint is live (a holding wheel
 //! is told to stand still, which a stuck actuator also does).
 
-use newheel_edge::geom::wrap_angle;
+use newheel_core::geom::wrap_angle;
 use newheel_schemas::{
     Detection, Detector, Evidence, FailureFlags, FailureKind, SensorReading, WheelLimits,
 };

@@ -11,7 +11,7 @@ use newheel_wheel_agent::args::Args;
 // Multi-thread, not current_thread: Zenoh's sync paths need it.
 #[tokio::main(flavor = "multi_thread", worker_threads = 1)]
 async fn main() -> ExitCode {
-    newheel_edge::net::init_logging();
+    newheel_net::init_logging();
     let args = Args::parse();
     let config = match args.to_config() {
         Ok(c) => c,
@@ -20,7 +20,7 @@ async fn main() -> ExitCode {
             return ExitCode::from(1);
         }
     };
-    newheel_edge::net::run_agent("wheel-agent", &args.zenoh_args(), |session, shutdown| {
+    newheel_net::run_agent("wheel-agent", &args.zenoh_args(), |session, shutdown| {
         newheel_wheel_agent::run(config, session, shutdown)
     })
     .await

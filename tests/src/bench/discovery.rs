@@ -14,7 +14,7 @@
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
-use newheel_edge::net::decode_sample;
+use newheel_net::decode_sample;
 use newheel_schemas::{RobotId, RobotStatus, WheelId, WheelLimits, WheelState, keys};
 use newheel_wheel_agent::core::WheelCoreConfig;
 

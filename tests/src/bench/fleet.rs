@@ -31,7 +31,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
-use newheel_edge::net::{Mode, ZenohArgs, decode_sample, open_session};
+use newheel_net::{Mode, ZenohArgs, decode_sample, open_session};
 use newheel_schemas::{Command, CommandReply, DriveCommand, WheelSetpoint, WireFormat, keys};
 
 use super::{Figure, Goal, Size, progress};

@@ -22,7 +22,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use newheel_body_agent::BodyConfig;
-use newheel_edge::net::{decode_sample, encode_payload};
+use newheel_net::{decode_sample, encode_payload};
 use newheel_schemas::{DriveCommand, RobotId, WheelSetpoint, WheelState, WireFormat, keys};
 use zenoh::Session;
 use zenoh::qos::{CongestionControl, Priority};

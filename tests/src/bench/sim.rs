@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use newheel_body_agent::BodyConfig;
-use newheel_edge::description::RobotDescription;
+use newheel_formats::description::RobotDescription;
 use newheel_schemas::{Command, GotoCommand, Pose2};
 use newheel_sim_agent::fast::FastSim;
 use newheel_sim_agent::physics;

@@ -13,10 +13,10 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use anyhow::Result;
-use newheel_edge::kinematics::{IkOutput, InverseKinematics, WheelMeasurement, fk_svd_baseline};
-use newheel_edge::model::{BodyParams, RobotModel, Wheel};
-use newheel_edge::strategy::{TerrainParams, solve_mode};
-use newheel_edge::tick::ControlCore;
+use newheel_core::kinematics::{IkOutput, InverseKinematics, WheelMeasurement, fk_svd_baseline};
+use newheel_core::model::{BodyParams, RobotModel, Wheel};
+use newheel_core::strategy::{TerrainParams, solve_mode};
+use newheel_core::tick::ControlCore;
 use newheel_schemas::{ModeRequest, RobotId, Twist2, WheelId};
 
 use super::{Figure, Goal, Size, median, progress};

@@ -5,7 +5,7 @@
 //! until it is killed or gets Ctrl-C. It does nothing else.
 
 use clap::Parser;
-use newheel_edge::net::{Mode, ZenohArgs};
+use newheel_net::{Mode, ZenohArgs};
 
 /// A Zenoh router for tests.
 #[derive(Debug, Parser)]
@@ -17,10 +17,10 @@ struct Args {
 
 #[tokio::main(flavor = "multi_thread", worker_threads = 2)]
 async fn main() -> std::process::ExitCode {
-    newheel_edge::net::init_logging();
+    newheel_net::init_logging();
     let mut args = Args::parse();
     args.zenoh.mode.get_or_insert(Mode::Router);
-    newheel_edge::net::run_agent("newheel-router", &args.zenoh, |_session, shutdown| async {
+    newheel_net::run_agent("newheel-router", &args.zenoh, |_session, shutdown| async {
         shutdown.await;
         Ok(())
     })

@@ -73,7 +73,7 @@ impl IdealHardware {
             }
         }
         if lim.steer_limits.is_none() {
-            self.angle = newheel_edge::geom::wrap_angle(self.angle);
+            self.angle = newheel_core::geom::wrap_angle(self.angle);
         }
     }
 }

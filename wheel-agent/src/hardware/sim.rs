@@ -5,7 +5,7 @@
 
 use std::sync::{Arc, Mutex};
 
-use newheel_edge::net::{NetError, decode_sample, encode_payload};
+use newheel_net::{NetError, decode_sample, encode_payload};
 use newheel_schemas::{ActuatorCommand, SensorReading, WheelId, WireFormat, keys};
 use zenoh::Session;
 use zenoh::Wait;
