@@ -120,10 +120,7 @@ impl Args {
                 .with_context(|| format!("reading {}", path.display()))?;
             core.body = model.body().clone();
         }
-        Ok(BodyAgentConfig::new(
-            core,
-            newheel_net::random_instance(),
-        ))
+        Ok(BodyAgentConfig::new(core, newheel_net::random_instance()))
     }
 }
 

@@ -2,18 +2,25 @@
 //! in full before anything changes: a refused command changes nothing.
 
 use newheel_core::geom::wrap_angle;
-use newheel_core::strategy::solve_mode;
 use newheel_schemas::bounds::Sig;
 use newheel_schemas::{
-    Command, CommandReply, DriveCommand, ErrorCode, FailureFlags, FailureKind, Pose2, Validate,
-    WheelId,
+    Command, CommandReply, DriveCommand, ErrorCode, FailCommand, FailureFlags, FailureKind,
+    GotoCommand, ModeCommand, Pose2, Validate, WheelId,
 };
 
-use crate::core::{BodyAction, BodyCore, Motion, RefusalKind};
+use crate::core::BodyCore;
+use crate::event::BodyAction;
+use crate::faults::RefusalKind;
+
+type Reply = Result<CommandReply, CommandReply>;
 
 impl BodyCore {
-    /// Checks a drive or cmd_vel twist: finite and within the configured
-    /// speed and yaw-rate bounds.
+    /// Checks a drive or cmd_vel twist: in range, and within the
+    /// configured speed and yaw-rate bounds.
+    ///
+    /// # Errors
+    ///
+    /// The refusal to send back.
     pub fn check_drive(&self, d: &DriveCommand) -> Result<(), CommandReply> {
         d.validate()
             .map_err(|e| CommandReply::error(ErrorCode::OutOfRange, e.to_string()))?;
@@ -43,15 +50,15 @@ impl BodyCore {
     }
 
     fn known_wheel(&self, wheel: &WheelId) -> Result<(), CommandReply> {
-        match self.roster.get(wheel) {
+        let roster = self.discovery.roster();
+        match roster.get(wheel) {
             Some(e) if !e.ejected => Ok(()),
             Some(_) => Err(CommandReply::error(
                 ErrorCode::UnknownWheel,
                 format!("wheel {wheel} was ejected"),
             )),
             None => {
-                let known: Vec<String> = self
-                    .roster
+                let known: Vec<String> = roster
                     .entries()
                     .filter(|e| !e.ejected)
                     .map(|e| e.info.id.to_string())
@@ -110,181 +117,159 @@ impl BodyCore {
         };
         match &reply {
             CommandReply::Ack { .. } => self.tick_now(now, out),
-            CommandReply::Error { .. } => {
-                let c = RefusalKind::Command.counter(&mut self.refused);
-                *c = c.saturating_add(1);
-            }
+            CommandReply::Error { .. } => self.faults.count(RefusalKind::Command),
         }
         reply
     }
 
-    fn apply(
-        &mut self,
-        now: f64,
-        cmd: Command,
-        out: &mut Vec<BodyAction>,
-    ) -> Result<CommandReply, CommandReply> {
+    fn apply(&mut self, now: f64, cmd: Command, out: &mut Vec<BodyAction>) -> Reply {
         match cmd {
-            Command::Drive(d) => {
-                self.check_drive(&d)?;
-                self.mobile()?;
-                self.goal = None;
-                self.goal_reached = false;
-                self.motion = Motion::Drive {
-                    twist: d.twist(),
-                    until: d.duration.map(|s| now + s),
-                };
-                Ok(CommandReply::ack(format!(
-                    "driving vx {:.3} m/s, vy {:.3} m/s, wz {:.3} rad/s{}; {}",
-                    d.vx,
-                    d.vy,
-                    d.wz,
-                    d.duration
-                        .map(|s| format!(" for {s} s"))
-                        .unwrap_or_default(),
-                    self.mode_detail()
-                )))
-            }
-            Command::Goto(g) => {
-                // In range (checked above); the heading is wrapped.
-                let pose = Pose2 {
-                    x: g.x,
-                    y: g.y,
-                    theta: wrap_angle(g.theta),
-                };
-                self.mobile()?;
-                self.goal = Some(pose);
-                self.goal_reached = false;
-                self.motion = Motion::Goal;
-                self.planner.reset();
-                self.planner.set_last(self.last_cmd);
-                Ok(CommandReply::ack(format!(
-                    "going to ({:.3}, {:.3}, {:.3}); {}",
-                    pose.x,
-                    pose.y,
-                    pose.theta,
-                    self.mode_detail()
-                )))
-            }
+            Command::Drive(d) => self.drive(now, d),
+            Command::Goto(g) => self.goto(g),
             Command::Stop => {
-                self.goal = None;
-                self.goal_reached = false;
-                self.motion = Motion::Idle;
-                self.planner.reset();
+                self.intent.stop();
                 Ok(CommandReply::ack("stopping"))
             }
-            Command::Mode(m) => {
-                if let Some(model) = self.model() {
-                    solve_mode(model, m.mode, m.icr, self.cfg.terrain)
-                        .map_err(|e| CommandReply::error(ErrorCode::Infeasible, e.to_string()))?;
-                }
-                self.request = m.mode;
-                self.icr = m.icr;
-                self.reconfigure(out, &format!("mode {} requested", m.mode.as_str()));
-                Ok(CommandReply::ack(self.mode_detail()))
-            }
-            Command::Fail(f) => {
-                self.known_wheel(&f.wheel)?;
-                let entry = self.roster.get(&f.wheel);
-                // A declared steering failure holds the wheel's current angle.
-                let angle = entry
-                    .and_then(|e| {
-                        e.state
-                            .map(|s| newheel_core::geom::wrap_angle(s.heading - e.info.mount.yaw))
-                    })
-                    .unwrap_or(0.0);
-                if let Some(e) = self.roster.get_mut(&f.wheel) {
-                    let mut flags = e.operator;
-                    if matches!(f.kind, FailureKind::Steer | FailureKind::Both)
-                        && !flags.steer_failed
-                    {
-                        f.kind.apply(&mut flags, angle);
-                    } else {
-                        let keep = flags.steer_angle;
-                        f.kind.apply(&mut flags, keep);
-                    }
-                    e.operator = flags;
-                }
-                self.log_fault(
-                    Some(f.wheel.clone()),
-                    Some(f.kind),
-                    format!(
-                        "{} {} failure declared by an operator",
-                        f.wheel,
-                        f.kind.as_str()
-                    ),
-                );
-                self.reconfigure(out, &format!("{} {} failed", f.wheel, f.kind.as_str()));
-                Ok(CommandReply::ack(self.mode_detail()))
-            }
-            Command::Repair(w) => {
-                self.known_wheel(&w.wheel)?;
-                if let Some(e) = self.roster.get_mut(&w.wheel) {
-                    e.operator = FailureFlags::HEALTHY;
-                    e.detected = FailureFlags::HEALTHY;
-                }
-                let still = self
-                    .roster
-                    .get(&w.wheel)
-                    .is_some_and(|e| e.info.failures.any());
-                self.log_fault(
-                    Some(w.wheel.clone()),
-                    None,
-                    format!("{} repaired by an operator", w.wheel),
-                );
-                self.reconfigure(out, &format!("{} repaired", w.wheel));
-                Ok(CommandReply::ack(format!(
-                    "{}{}",
-                    self.mode_detail(),
-                    if still {
-                        format!("; {} still reports a hardware failure", w.wheel)
-                    } else {
-                        String::new()
-                    }
-                )))
-            }
+            Command::Mode(m) => self.mode(m, out),
+            Command::Fail(f) => self.fail(f, out),
+            Command::Repair(w) => self.repair(&w.wheel, out),
             Command::SetPose(p) => {
                 let p = Pose2 {
                     theta: wrap_angle(p.theta),
                     ..p
                 };
                 self.set_pose(p);
-                self.planner.reset();
+                self.intent.reset_planner();
                 Ok(CommandReply::ack(format!(
                     "odometry set to ({:.3}, {:.3}, {:.3})",
                     p.x, p.y, p.theta
                 )))
             }
-            Command::Eject(w) => {
-                self.known_wheel(&w.wheel)?;
-                let remaining = self
-                    .roster
-                    .entries()
-                    .filter(|e| !e.ejected && e.info.id != w.wheel)
-                    .count();
-                if remaining == 0 {
-                    return Err(CommandReply::error(
-                        ErrorCode::Infeasible,
-                        format!(
-                            "refusing to eject {}: it is the robot's last wheel",
-                            w.wheel
-                        ),
-                    ));
-                }
-                if let Some(e) = self.roster.get_mut(&w.wheel) {
-                    e.ejected = true;
-                }
-                self.log_fault(Some(w.wheel.clone()), None, format!("{} ejected", w.wheel));
-                out.push(BodyAction::Release {
-                    wheel: w.wheel.clone(),
-                });
-                self.reconfigure(out, &format!("{} ejected", w.wheel));
-                Ok(CommandReply::ack(format!(
-                    "{} ejected; {}",
-                    w.wheel,
-                    self.mode_detail()
-                )))
-            }
+            Command::Eject(w) => self.eject(&w.wheel, out),
         }
+    }
+
+    fn drive(&mut self, now: f64, d: DriveCommand) -> Reply {
+        self.check_drive(&d)?;
+        self.mobile()?;
+        self.intent.drive(d.twist(), d.duration.map(|s| now + s));
+        Ok(CommandReply::ack(format!(
+            "driving vx {:.3} m/s, vy {:.3} m/s, wz {:.3} rad/s{}; {}",
+            d.vx,
+            d.vy,
+            d.wz,
+            d.duration
+                .map(|s| format!(" for {s} s"))
+                .unwrap_or_default(),
+            self.mode_detail()
+        )))
+    }
+
+    fn goto(&mut self, g: GotoCommand) -> Reply {
+        self.mobile()?;
+        // In range (checked before); the heading is wrapped.
+        let pose = Pose2 {
+            x: g.x,
+            y: g.y,
+            theta: wrap_angle(g.theta),
+        };
+        self.intent.go_to(pose);
+        Ok(CommandReply::ack(format!(
+            "going to ({:.3}, {:.3}, {:.3}); {}",
+            pose.x,
+            pose.y,
+            pose.theta,
+            self.mode_detail()
+        )))
+    }
+
+    fn mode(&mut self, m: ModeCommand, out: &mut Vec<BodyAction>) -> Reply {
+        self.reconfig
+            .check_mode(m.mode, m.icr)
+            .map_err(|e| CommandReply::error(ErrorCode::Infeasible, e.to_string()))?;
+        self.reconfig.request_mode(m.mode, m.icr);
+        self.reconfigure(out, &format!("mode {} requested", m.mode.as_str()));
+        Ok(CommandReply::ack(self.mode_detail()))
+    }
+
+    fn fail(&mut self, f: FailCommand, out: &mut Vec<BodyAction>) -> Reply {
+        self.known_wheel(&f.wheel)?;
+        if let Some(e) = self.discovery.roster_mut().get_mut(&f.wheel) {
+            // A declared steering failure holds the wheel's current angle.
+            let angle = e
+                .state
+                .map_or(0.0, |s| wrap_angle(s.heading - e.info.mount.yaw));
+            let mut flags = e.operator;
+            if matches!(f.kind, FailureKind::Steer | FailureKind::Both) && !flags.steer_failed {
+                f.kind.apply(&mut flags, angle);
+            } else {
+                let keep = flags.steer_angle;
+                f.kind.apply(&mut flags, keep);
+            }
+            e.operator = flags;
+        }
+        self.log_fault(
+            Some(f.wheel.clone()),
+            Some(f.kind),
+            format!(
+                "{} {} failure declared by an operator",
+                f.wheel,
+                f.kind.as_str()
+            ),
+        );
+        self.reconfigure(out, &format!("{} {} failed", f.wheel, f.kind.as_str()));
+        Ok(CommandReply::ack(self.mode_detail()))
+    }
+
+    fn repair(&mut self, wheel: &WheelId, out: &mut Vec<BodyAction>) -> Reply {
+        self.known_wheel(wheel)?;
+        let mut still = false;
+        if let Some(e) = self.discovery.roster_mut().get_mut(wheel) {
+            e.operator = FailureFlags::HEALTHY;
+            e.detected = FailureFlags::HEALTHY;
+            still = e.info.failures.any();
+        }
+        self.log_fault(
+            Some(wheel.clone()),
+            None,
+            format!("{wheel} repaired by an operator"),
+        );
+        self.reconfigure(out, &format!("{wheel} repaired"));
+        Ok(CommandReply::ack(format!(
+            "{}{}",
+            self.mode_detail(),
+            if still {
+                format!("; {wheel} still reports a hardware failure")
+            } else {
+                String::new()
+            }
+        )))
+    }
+
+    fn eject(&mut self, wheel: &WheelId, out: &mut Vec<BodyAction>) -> Reply {
+        self.known_wheel(wheel)?;
+        let roster = self.discovery.roster_mut();
+        let remaining = roster
+            .entries()
+            .filter(|e| !e.ejected && &e.info.id != wheel)
+            .count();
+        if remaining == 0 {
+            return Err(CommandReply::error(
+                ErrorCode::Infeasible,
+                format!("refusing to eject {wheel}: it is the robot's last wheel"),
+            ));
+        }
+        if let Some(e) = roster.get_mut(wheel) {
+            e.ejected = true;
+        }
+        self.log_fault(Some(wheel.clone()), None, format!("{wheel} ejected"));
+        out.push(BodyAction::Release {
+            wheel: wheel.clone(),
+        });
+        self.reconfigure(out, &format!("{wheel} ejected"));
+        Ok(CommandReply::ack(format!(
+            "{wheel} ejected; {}",
+            self.mode_detail()
+        )))
     }
 }

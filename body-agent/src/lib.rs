@@ -7,25 +7,44 @@
 //! and reconfigures on every join, leave, loss, failure and ejection with
 //! no restart. Any Zenoh peer can command it and query its status.
 //!
-//! Layout:
-//! - [`roster`] — the book of wheels: tokens, admission and validation.
-//! - [`core`] — the state machine: events in, actions out, time passed in;
-//!   reconfiguration, watchdog and the control tick.
+//! Layout: a pure state machine ([`core`]) of four owned parts, and a thin
+//! Zenoh shell. Everything but [`agent`], [`wiring`] and [`args`] is
+//! synchronous with time passed in and must never import zenoh or tokio.
+//! - [`event`] — [`BodyEvent`] in, [`BodyAction`] out.
+//! - [`config`] — [`BodyConfig`], the tuning.
+//! - [`core`] — [`BodyCore`]: the rules that join the parts, the election
+//!   and the control tick.
+//! - [`discovery`] and [`roster`] — the book of wheels: tokens, info
+//!   fetches and their back-off, admission, state ordering, the watchdog.
+//! - [`intent`] — goal, drive and teleop: the twist each tick asks for.
+//! - [`reconfig`] — model, mode, control core and odometry.
+//! - [`faults`] — the fault log, detections and refusal counts.
+//! - [`detect`] — the body's own failure detectors; [`adapt`] — what the
+//!   body does about a failure, however it was found.
 //! - [`commands`] — operator commands, validated before anything changes.
-//! - [`detection`] — automatic failure detection (the wheels' and the
-//!   body's own detectors) and adaptation, with `auto_eject`.
 //! - [`status`] — the robot's status.
-//! - [`agent`] — the Zenoh shell: `run(config, session, shutdown)`.
+//! - [`agent`] — the Zenoh shell: `run(config, session, shutdown)`, a
+//!   merged event stream and one `perform` per action; [`wiring`] declares
+//!   what it listens on.
 //! - [`args`] — the command line.
 
+pub mod adapt;
 pub mod agent;
 pub mod args;
 pub mod commands;
+pub mod config;
 pub mod core;
-pub mod detection;
+pub mod detect;
+pub mod discovery;
+pub mod event;
+pub mod faults;
+pub mod intent;
+pub mod reconfig;
 pub mod roster;
 pub mod status;
+pub mod wiring;
 
 pub use agent::{BodyAgentConfig, run};
-pub use core::{BodyAction, BodyConfig, BodyCore, BodyEvent};
-pub use detection::DetectionRecord;
+pub use core::{BodyConfig, BodyCore};
+pub use event::{BodyAction, BodyEvent};
+pub use faults::DetectionRecord;

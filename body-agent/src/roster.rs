@@ -10,9 +10,6 @@ use newheel_schemas::{
     WheelId, WheelInfo, WheelState,
 };
 
-/// The state period a wheel may advertise, s: faster or slower is clamped.
-pub const STATE_PERIOD_RANGE: (f64, f64) = (0.001, 1.0);
-
 /// One admitted wheel.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Entry {
@@ -70,9 +67,10 @@ impl Entry {
 
     /// The state period, clamped, s.
     pub fn state_period(&self) -> f64 {
-        self.info
-            .state_period
-            .clamp(STATE_PERIOD_RANGE.0, STATE_PERIOD_RANGE.1)
+        self.info.state_period.clamp(
+            newheel_schemas::bounds::STATE_PERIOD_S.min,
+            newheel_schemas::bounds::STATE_PERIOD_S.max,
+        )
     }
 
     /// Part of the model: online and not ejected.
@@ -178,11 +176,7 @@ impl Roster {
         if &info.robot != robot {
             return Err(Refusal::WrongRobot(info.robot.clone()));
         }
-        if !self
-            .alive
-            .get(&info.id)
-            .is_some_and(|s| s.contains(&info.instance))
-        {
+        if !self.is_alive(&info.id, info.instance) {
             return Err(Refusal::Stale);
         }
         if let Some(e) = self.entries.get(&info.id)
@@ -247,6 +241,11 @@ impl Roster {
                 true
             }
         }
+    }
+
+    /// Process `instance` of `wheel` holds a live token.
+    pub fn is_alive(&self, wheel: &WheelId, instance: InstanceId) -> bool {
+        self.alive.get(wheel).is_some_and(|s| s.contains(&instance))
     }
 
     /// An admitted wheel.

@@ -8,21 +8,21 @@ use crate::core::BodyCore;
 impl BodyCore {
     /// The motion mode in effect.
     pub fn status_mode(&self) -> newheel_schemas::MotionMode {
-        self.mode
+        self.reconfig.mode()
     }
 
     /// The last go-to goal was reached.
     pub fn goal_reached(&self) -> bool {
-        self.goal_reached
+        self.intent.goal_reached()
     }
 
-    /// The status at body time `now` s.
-    pub fn status(&self, now: f64) -> RobotStatus {
-        let control = self.control.as_ref();
+    /// One status line per known wheel, and the ejected ones.
+    fn wheel_statuses(&self) -> (Vec<WheelStatus>, Vec<newheel_schemas::WheelId>) {
+        let control = self.reconfig.control();
         let model = control.map(|c| c.model());
         let mut wheels = Vec::new();
         let mut ejected = Vec::new();
-        for e in self.roster.entries() {
+        for e in self.discovery.roster().entries() {
             if e.ejected {
                 ejected.push(e.info.id.clone());
                 continue;
@@ -46,27 +46,33 @@ impl BodyCore {
                 residual,
             });
         }
-        let solution = control.map(|c| c.solution());
+        (wheels, ejected)
+    }
+
+    /// The status at body time `now` s.
+    pub fn status(&self, now: f64) -> RobotStatus {
+        let (wheels, ejected) = self.wheel_statuses();
+        let solution = self.solution();
         RobotStatus {
             protocol: PROTOCOL_VERSION,
             robot: self.cfg.robot.clone(),
+            instance: self.cfg.instance,
             t: now,
-            requested_mode: self.request,
-            mode: self.mode,
+            requested_mode: self.reconfig.request(),
+            mode: self.reconfig.mode(),
             dof: solution.map_or(0, |s| s.dof()),
-            icr: icr_of(self.last_cmd, 1e-6).map(|c| Vec2 { x: c.x, y: c.y }),
-            pose: self.odom.pose,
-            twist: self.twist,
-            goal: self.goal,
-            goal_reached: self.goal_reached,
+            icr: icr_of(self.intent.last_cmd(), 1e-6).map(|c| Vec2 { x: c.x, y: c.y }),
+            pose: self.reconfig.pose(),
+            twist: self.reconfig.measured(),
+            goal: self.intent.goal(),
+            goal_reached: self.intent.goal_reached(),
             wheels,
             eject_recommended: solution.map_or_else(Vec::new, |s| {
                 s.eject.iter().map(|(w, _)| w.clone()).collect()
             }),
             ejected,
-            faults: self.faults.iter().cloned().collect(),
-            instance: self.cfg.instance,
-            refused: self.refused,
+            faults: self.faults.faults().cloned().collect(),
+            refused: self.faults.refused(),
         }
     }
 }

@@ -126,7 +126,7 @@ pub fn matrix_cell(
     );
     let mut failed = false;
     let mut detection_s = None;
-    while sim.t - t0 < 120.0 && !sim.robots[0].body.goal_reached() {
+    while sim.t - t0 < 120.0 && !sim.robots[0].cores.body.goal_reached() {
         if !failed && sim.t - t0 >= at_s {
             sim.fail(
                 0,
@@ -143,6 +143,7 @@ pub fn matrix_cell(
         if failed && detection_s.is_none() {
             let mut flags = FailureFlags::HEALTHY;
             for d in sim.robots[0]
+                .cores
                 .body
                 .detections()
                 .filter(|d| &d.wheel == wheel)
@@ -154,7 +155,7 @@ pub fn matrix_cell(
             }
         }
     }
-    let body = &sim.robots[0].body;
+    let body = &sim.robots[0].cores.body;
     let mut flags = FailureFlags::HEALTHY;
     let mut by = Vec::new();
     let mut false_alarms = 0;
@@ -209,7 +210,7 @@ pub fn healthy_run(
     while sim.t < end {
         if sim.t >= next_command {
             // Stay within 3 m of the start: go back there now and then.
-            let pose = sim.robots[0].body.pose();
+            let pose = sim.robots[0].cores.body.pose();
             let far = pose.x.hypot(pose.y) > 3.0;
             let cmd = match rng.random_range(0..10) {
                 _ if far => Command::Goto(GotoCommand {
@@ -250,6 +251,7 @@ pub fn healthy_run(
         commands,
         distance_m: distance,
         false_alarms: sim.robots[0]
+            .cores
             .body
             .detections()
             .map(|d| {

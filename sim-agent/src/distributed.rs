@@ -9,12 +9,10 @@ use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
 use newheel_body_agent::{BodyAgentConfig, BodyConfig};
+use newheel_formats::record::Recorder;
 use newheel_net::query::{Outcome, send_command};
 use newheel_net::record::{LiveOptions, record_live};
-use newheel_net::{
-    Mode, ZenohArgs, decode_sample, open_listening, open_session, random_instance,
-};
-use newheel_formats::record::Recorder;
+use newheel_net::{Mode, ZenohArgs, decode_sample, open_listening, open_session, random_instance};
 use newheel_schemas::{
     Command, FailureKind, GotoCommand, MotionMode, Pose2, RobotStatus, WheelCommand, WheelId, keys,
 };

@@ -4,17 +4,20 @@
 //!
 //! Physics steps every `dt` (1 ms); every control period (20 ms, the
 //! agents' 50 Hz) each wheel core reads its module's sensors, then the body
-//! core ticks. Actions are routed synchronously in a fixed order: what a
-//! wheel publishes reaches the body at once, a setpoint reaches its wheel at
-//! once, an ejection request releases the module in the physics.
+//! core ticks. The [`Lockstep`] router carries the actions between them;
+//! the physics is its [`Plant`], and an ejection request releases the
+//! module in the physics.
 
-use newheel_body_agent::{BodyAction, BodyConfig, BodyCore, BodyEvent};
+use newheel_body_agent::{BodyConfig, BodyCore, BodyEvent};
 use newheel_core::model::RobotModel;
 use newheel_formats::record::Event;
-use newheel_schemas::{Command, CommandReply, Coupling, InstanceId, Mount, Pose2, WheelId};
-use newheel_wheel_agent::core::{WheelAction, WheelCore, WheelCoreConfig, WheelEvent};
+use newheel_schemas::{
+    ActuatorCommand, Command, CommandReply, InstanceId, Pose2, WheelId, WheelSetpoint, WheelState,
+};
+use newheel_wheel_agent::core::{WheelCore, WheelCoreConfig, WheelEvent};
 use newheel_wheel_agent::detect::DetectorConfig;
 
+use crate::lockstep::{Lockstep, Plant};
 use crate::physics::{self, HwFault, Robot};
 use crate::terrain::Terrain;
 
@@ -23,11 +26,41 @@ use crate::terrain::Terrain;
 pub struct SimRobot {
     /// The physical robot.
     pub physics: Robot,
-    /// Its body agent's core.
-    pub body: BodyCore,
-    /// One wheel core per physical module (same order).
-    pub wheels: Vec<WheelCore>,
-    out: Vec<BodyAction>,
+    /// Its body and wheel cores (wheels in the physics' module order).
+    pub cores: Lockstep,
+}
+
+/// The physics of one robot as the router's plant.
+struct PhysicsPlant<'a> {
+    robot: &'a mut Robot,
+    r: usize,
+    taps: &'a mut Option<Vec<(usize, Event)>>,
+}
+
+impl Plant for PhysicsPlant<'_> {
+    fn actuate(&mut self, k: usize, cmd: ActuatorCommand, _t: f64) {
+        self.robot.modules[k].cmd = cmd;
+    }
+
+    fn tap_setpoint(&mut self, wheel: &WheelId, sp: &WheelSetpoint) {
+        if let Some(taps) = self.taps {
+            taps.push((self.r, Event::Setpoint(wheel.clone(), *sp)));
+        }
+    }
+
+    fn tap_state(&mut self, wheel: &WheelId, st: &WheelState) {
+        if let Some(taps) = self.taps {
+            taps.push((self.r, Event::State(wheel.clone(), *st)));
+        }
+    }
+
+    fn release(&mut self, k: usize) -> bool {
+        if !self.robot.modules[k].attached {
+            return false;
+        }
+        self.robot.eject(k);
+        true
+    }
 }
 
 /// The lockstep world.
@@ -70,11 +103,25 @@ impl FastSim {
         }
     }
 
+    /// Runs `f` on robot `r`'s cores with its physics as the plant.
+    fn with<T>(&mut self, r: usize, f: impl FnOnce(&mut Lockstep, &mut dyn Plant, f64) -> T) -> T {
+        let t = self.t;
+        let SimRobot { physics, cores } = &mut self.robots[r];
+        let mut plant = PhysicsPlant {
+            robot: physics,
+            r,
+            taps: &mut self.taps,
+        };
+        f(cores, &mut plant, t)
+    }
+
     /// Adds a robot built from `model` at `pose` with a body configured by
     /// `body` (its mass properties are taken from the model); its wheels
     /// announce themselves and the body discovers them as over the network.
     pub fn add_robot(&mut self, model: &RobotModel, pose: Pose2, mut body: BodyConfig) -> usize {
         body.body = model.body().clone();
+        // Nobody listens for statuses in lockstep: read them directly.
+        body.status_period = None;
         let physics = Robot::from_model(model, pose);
         let mut core = BodyCore::new(body);
         core.set_pose(pose);
@@ -91,158 +138,32 @@ impl FastSim {
             .collect();
         self.robots.push(SimRobot {
             physics,
-            body: core,
-            wheels,
-            out: Vec::new(),
+            cores: Lockstep::new(core, wheels),
         });
         let r = self.robots.len() - 1;
         for k in 0..model.len() {
-            let m = &self.robots[r].physics.modules[k];
-            let c = Coupling {
-                robot: Some(model.id().clone()),
-                mount: m.mount,
-            };
-            let mut acts = Vec::new();
-            self.robots[r].wheels[k].handle(self.t, WheelEvent::Coupling(c), &mut acts);
-            self.route_wheel(r, k, acts);
+            let mount = self.robots[r].physics.modules[k].mount;
+            self.with(r, |c, p, t| c.couple(p, t, k, mount));
         }
         r
-    }
-
-    fn route_wheel(&mut self, r: usize, k: usize, acts: Vec<WheelAction>) {
-        let t = self.t;
-        let sr = &mut self.robots[r];
-        let mut joined = false;
-        for a in acts {
-            match a {
-                WheelAction::Warn(_) => {}
-                WheelAction::Actuate(cmd) => sr.physics.modules[k].cmd = cmd,
-                WheelAction::PublishState { state, .. } => {
-                    let wheel = sr.wheels[k].id().clone();
-                    if let Some(taps) = &mut self.taps {
-                        taps.push((r, Event::State(wheel.clone(), state)));
-                    }
-                    sr.body
-                        .handle(t, BodyEvent::WheelState { wheel, state }, &mut sr.out);
-                }
-                WheelAction::Join { info, .. } => {
-                    joined = true;
-                    sr.body.handle(
-                        t,
-                        BodyEvent::WheelAlive {
-                            wheel: info.id.clone(),
-                            instance: info.instance,
-                        },
-                        &mut sr.out,
-                    );
-                }
-                WheelAction::Leave { .. } => {
-                    let wheel = sr.wheels[k].id().clone();
-                    let instance = sr.wheels[k].config().instance;
-                    sr.body
-                        .handle(t, BodyEvent::WheelGone { wheel, instance }, &mut sr.out);
-                }
-                WheelAction::UpdateInfo(_) => {}
-            }
-        }
-        if joined {
-            // On joining, a wheel agent sees its robot's body token (a
-            // liveliness subscriber with history).
-            let body = sr.body.config().instance;
-            let mut acts = Vec::new();
-            sr.wheels[k].handle(t, WheelEvent::BodyAlive(body), &mut acts);
-            self.route_wheel(r, k, acts);
-        }
-        self.route_body(r);
-    }
-
-    fn index(&self, r: usize, wheel: &WheelId) -> Option<usize> {
-        self.robots[r].wheels.iter().position(|w| w.id() == wheel)
-    }
-
-    fn route_body(&mut self, r: usize) {
-        loop {
-            let acts = std::mem::take(&mut self.robots[r].out);
-            if acts.is_empty() {
-                return;
-            }
-            for a in acts {
-                match a {
-                    BodyAction::FetchInfo { wheel, .. } => {
-                        if let Some(info) = self
-                            .index(r, &wheel)
-                            .and_then(|k| self.robots[r].wheels[k].info())
-                        {
-                            let sr = &mut self.robots[r];
-                            sr.body
-                                .handle(self.t, BodyEvent::WheelInfo(info), &mut sr.out);
-                        }
-                    }
-                    BodyAction::Setpoint { wheel, setpoint } => {
-                        if let Some(taps) = &mut self.taps {
-                            taps.push((r, Event::Setpoint(wheel.clone(), setpoint)));
-                        }
-                        if let Some(k) = self.index(r, &wheel) {
-                            let mut acts = Vec::new();
-                            self.robots[r].wheels[k].handle(
-                                self.t,
-                                WheelEvent::Setpoint(setpoint),
-                                &mut acts,
-                            );
-                            for act in acts {
-                                match act {
-                                    WheelAction::Actuate(cmd) => {
-                                        self.robots[r].physics.modules[k].cmd = cmd
-                                    }
-                                    WheelAction::PublishState { state, .. } => {
-                                        let sr = &mut self.robots[r];
-                                        let wheel = sr.wheels[k].id().clone();
-                                        if let Some(taps) = &mut self.taps {
-                                            taps.push((r, Event::State(wheel.clone(), state)));
-                                        }
-                                        sr.body.handle(
-                                            self.t,
-                                            BodyEvent::WheelState { wheel, state },
-                                            &mut sr.out,
-                                        );
-                                    }
-                                    _ => {}
-                                }
-                            }
-                        }
-                    }
-                    BodyAction::Release { wheel } => self.eject(r, &wheel),
-                    BodyAction::Log(_) | BodyAction::Warn(_) => {}
-                }
-            }
-        }
     }
 
     /// Releases a module from robot `r`: it stays where it is, its coupling
     /// is cleared and its agent withdraws.
     pub fn eject(&mut self, r: usize, wheel: &WheelId) {
-        let Some(k) = self.index(r, wheel) else {
+        let Some(k) = self.robots[r].cores.index(wheel) else {
             return;
         };
         if !self.robots[r].physics.modules[k].attached {
             return;
         }
         self.robots[r].physics.eject(k);
-        let mut acts = Vec::new();
-        self.robots[r].wheels[k].handle(
-            self.t,
-            WheelEvent::Coupling(Coupling {
-                robot: None,
-                mount: Mount::default(),
-            }),
-            &mut acts,
-        );
-        self.route_wheel(r, k, acts);
+        self.with(r, |c, p, t| c.decouple(p, t, k));
     }
 
     /// Makes a module's hardware fail (announced or silent).
     pub fn fail(&mut self, r: usize, wheel: &WheelId, fault: HwFault) -> bool {
-        match self.index(r, wheel) {
+        match self.robots[r].cores.index(wheel) {
             Some(k) => {
                 let m = &mut self.robots[r].physics.modules[k];
                 m.fault.steer |= fault.steer;
@@ -257,11 +178,11 @@ impl FastSim {
     /// Repairs a module's hardware (a repaired module's agent restarts, so
     /// its latched detections clear too).
     pub fn repair(&mut self, r: usize, wheel: &WheelId) {
-        if let Some(k) = self.index(r, wheel) {
+        if let Some(k) = self.robots[r].cores.index(wheel) {
             self.robots[r].physics.modules[k].fault = HwFault::default();
-            let mut acts = Vec::new();
-            self.robots[r].wheels[k].handle(self.t, WheelEvent::ClearDetections, &mut acts);
-            self.route_wheel(r, k, acts);
+            self.with(r, |c, p, t| {
+                c.wheel_event(p, t, k, WheelEvent::ClearDetections)
+            });
         }
     }
 
@@ -273,16 +194,13 @@ impl FastSim {
 
     /// Sends a command to robot `r`'s body.
     pub fn command(&mut self, r: usize, cmd: Command) -> CommandReply {
-        let sr = &mut self.robots[r];
-        let reply = sr.body.command(self.t, cmd, &mut sr.out);
-        self.route_body(r);
-        reply
+        self.with(r, |c, p, t| c.command(p, t, cmd))
     }
 
     /// Puts robot `r` back at `pose`, at rest, with its odometry reset.
     pub fn reset(&mut self, r: usize, pose: Pose2) {
         self.robots[r].physics.reset(pose);
-        self.robots[r].body.set_pose(pose);
+        self.robots[r].cores.body.set_pose(pose);
     }
 
     /// One physics step, and a control step when one is due.
@@ -301,18 +219,14 @@ impl FastSim {
 
     fn control(&mut self, r: usize) {
         let t = self.t;
-        for k in 0..self.robots[r].wheels.len() {
+        for k in 0..self.robots[r].cores.wheels.len() {
             let mut s = self.robots[r].physics.modules[k].sensors(t);
             if let Some((noise, rng)) = &mut self.noise {
                 noise.apply(&mut s, rng);
             }
-            let mut acts = Vec::new();
-            self.robots[r].wheels[k].handle(t, WheelEvent::Sensors(s), &mut acts);
-            self.route_wheel(r, k, acts);
+            self.with(r, |c, p, t| c.wheel_event(p, t, k, WheelEvent::Sensors(s)));
         }
-        let sr = &mut self.robots[r];
-        sr.body.handle(t, BodyEvent::Tick, &mut sr.out);
-        self.route_body(r);
+        self.with(r, |c, p, t| c.body_event(p, t, BodyEvent::Tick));
     }
 
     /// Runs for `secs` of simulated time.

@@ -24,6 +24,7 @@ pub mod detection;
 pub mod detection_cli;
 pub mod distributed;
 pub mod fast;
+pub mod lockstep;
 pub mod physics;
 pub mod run;
 pub mod scenario;

@@ -3,9 +3,9 @@
 //! per-functional-wheel peak and mean force, and drive energy.
 
 use newheel_body_agent::BodyConfig;
-use newheel_formats::description::RobotDescription;
 use newheel_core::geom::wrap_angle;
 use newheel_core::model::RobotModel;
+use newheel_formats::description::RobotDescription;
 use newheel_formats::record::{Event, RecordError, Recorder};
 use newheel_schemas::{
     Command, CommandReply, DetectedBy, Detector, FailureKind, GotoCommand, MotionMode, Pose2,
@@ -186,7 +186,8 @@ pub enum RunError {
 pub fn load_robot(path: &std::path::Path) -> anyhow::Result<RobotModel> {
     use anyhow::Context as _;
     if path.extension().is_some_and(|e| e == "urdf") {
-        newheel_formats::urdf::load_urdf(path).with_context(|| format!("reading {}", path.display()))
+        newheel_formats::urdf::load_urdf(path)
+            .with_context(|| format!("reading {}", path.display()))
     } else {
         Ok(RobotDescription::load_model(path)?)
     }
@@ -315,7 +316,7 @@ pub fn run_fast_recorded<W: Write + Seek>(
         }
         if sim.t + 1e-9 >= next_status {
             next_status = sim.t + RECORD_STATUS_PERIOD;
-            let st = sim.robots[r].body.status(sim.t);
+            let st = sim.robots[r].cores.body.status(sim.t);
             recorder.write(t_ns, &Event::Status(st))?;
         }
         Ok(())
@@ -558,10 +559,10 @@ fn run_phase(
         let pose = sr.physics.pose;
         path += (pose.x - last_pose.x).hypot(pose.y - last_pose.y);
         last_pose = pose;
-        let mode = sr.body.status_mode();
+        let mode = sr.cores.body.status_mode();
         if modes.last() != Some(&mode) {
             modes.push(mode);
-            if let Some(sol) = sr.body.solution() {
+            if let Some(sol) = sr.cores.body.solution() {
                 for (w, _) in &sol.eject {
                     if !eject.contains(&w.to_string()) {
                         eject.push(w.to_string());
@@ -574,13 +575,13 @@ fn run_phase(
             forces.record(&sr.physics);
             trace
                 .samples
-                .push(sample_of(sim.t, &sr.physics, sr.body.pose(), mode));
+                .push(sample_of(sim.t, &sr.physics, sr.cores.body.pose(), mode));
         }
         if sim.t >= next_progress {
             next_progress += 1.0;
             progress(&phase.name, sim.t - t0);
         }
-        let st_reached = goal_sent && sr.body.goal_reached();
+        let st_reached = goal_sent && sr.cores.body.goal_reached();
         if st_reached && reached_at.is_none() {
             reached_at = Some(sim.t - t0);
         }
@@ -592,6 +593,7 @@ fn run_phase(
     let final_pose = sr.physics.pose;
     let err = pose_error(final_pose, goal);
     let detections = sr
+        .cores
         .body
         .detections()
         .filter(|d| d.t >= t0)

@@ -8,8 +8,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;
 
-use newheel_formats::description::RobotDescription;
 use newheel_core::model::RobotModel;
+use newheel_formats::description::RobotDescription;
 use newheel_formats::urdf::{
     BASE_LINK, MOUNT_HEIGHT_PER_RADIUS, UrdfError, from_urdf, from_urdf_str, load_urdf, to_urdf,
     to_urdf_string,

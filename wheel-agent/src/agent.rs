@@ -8,8 +8,8 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
-use newheel_net::{decode_sample, encode_payload, reply_format};
 use newheel_core::refusals::RefusalLog;
+use newheel_net::{decode_sample, encode_payload, reply_format};
 use newheel_schemas::{Coupling, InstanceId, RobotId, WheelInfo, WheelSetpoint, WireFormat, keys};
 use tokio::sync::{Notify, mpsc, watch};
 use tokio::time::MissedTickBehavior;

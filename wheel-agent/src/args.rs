@@ -1,8 +1,8 @@
 //! Command-line arguments of `wheel-agent`.
 
 use clap::{Parser, ValueEnum};
-use newheel_net::parse::{parse_pair, parse_triple};
 use newheel_net::ZenohArgs;
+use newheel_net::parse::{parse_pair, parse_triple};
 use newheel_schemas::bounds::{
     self, DEFAULT_SETPOINT_LIFETIME_S, SETPOINT_LIFETIME_S, STATE_PERIOD_S,
 };
@@ -135,11 +135,8 @@ impl Args {
             }
             _ => None,
         };
-        let mut core = WheelCoreConfig::new(
-            self.id.clone(),
-            newheel_net::random_instance(),
-            limits,
-        );
+        let mut core =
+            WheelCoreConfig::new(self.id.clone(), newheel_net::random_instance(), limits);
         core.state_period = 1.0 / self.state_rate;
         core.controller.max_lifetime = self.max_setpoint_lifetime;
         if self.no_detect {

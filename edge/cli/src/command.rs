@@ -25,10 +25,6 @@ use newheel_schemas::{
     Command, FailureKind, ModeRequest, Pose2, RobotId, Validate, Vec2, WheelId, keys,
 };
 
-use newheel_net::parse::{
-    parse_failure_kind, parse_finite, parse_mode, parse_pair, parse_robot, parse_seconds,
-    parse_wheel,
-};
 use super::remote::{
     Outcome, RemoteArgs, error_code_name, print_line, remote_failure, secs, send_command,
     unreachable_hint_for, with_session,
@@ -36,6 +32,10 @@ use super::remote::{
 use super::status::StatusDecoder;
 use super::wait::{Progress, WaitLimits, report_wait, wait_for_goal};
 use newheel_net::NetError;
+use newheel_net::parse::{
+    parse_failure_kind, parse_finite, parse_mode, parse_pair, parse_robot, parse_seconds,
+    parse_wheel,
+};
 
 /// Arguments of `newheel drive`.
 #[derive(Debug, Clone, Args)]
@@ -394,8 +394,8 @@ mod tests {
             vec!["tcp/127.0.0.1:7448".to_owned()]
         );
 
-        let cli = crate::Cli::try_parse_from(["newheel", "goto", "r1", "-1", "2.5", "-3.14"])
-            .unwrap();
+        let cli =
+            crate::Cli::try_parse_from(["newheel", "goto", "r1", "-1", "2.5", "-3.14"]).unwrap();
         let crate::Command::Goto(g) = cli.command else {
             panic!("not goto")
         };

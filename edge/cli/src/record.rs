@@ -10,11 +10,11 @@ use anyhow::{Context, Result};
 use clap::Args;
 use newheel_schemas::RobotId;
 
-use newheel_net::parse::{parse_robot, parse_seconds};
 use super::remote::with_session;
-use newheel_net::ZenohArgs;
-use newheel_net::record::{LiveOptions, record_live};
 use newheel_formats::record::Recorder;
+use newheel_net::ZenohArgs;
+use newheel_net::parse::{parse_robot, parse_seconds};
+use newheel_net::record::{LiveOptions, record_live};
 
 /// Arguments of `newheel record`.
 #[derive(Debug, Clone, Args)]

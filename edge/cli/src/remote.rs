@@ -18,9 +18,7 @@ use newheel_net::{ZenohArgs, open_session};
 
 pub use newheel_net::error_chain;
 pub use newheel_net::out::{print_inline, print_line};
-pub use newheel_net::query::{
-    Outcome, RemoteError, error_code_name, query_status, send_command,
-};
+pub use newheel_net::query::{Outcome, RemoteError, error_code_name, query_status, send_command};
 
 /// How long closing the session may take before the CLI exits anyway.
 const CLOSE_TIMEOUT: Duration = Duration::from_secs(2);

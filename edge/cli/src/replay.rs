@@ -11,9 +11,9 @@ use anyhow::{Context, Result};
 use clap::Args;
 use newheel_schemas::RobotId;
 
+use newheel_formats::record::Recording;
 use newheel_net::out::emit;
 use newheel_net::parse::parse_robot;
-use newheel_formats::record::Recording;
 
 /// Arguments of `newheel replay`.
 #[derive(Debug, Clone, Args)]

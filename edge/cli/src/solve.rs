@@ -9,13 +9,13 @@ use nalgebra::Vector2;
 use newheel_schemas::{ModeRequest, Twist2, Vec2};
 use serde::Serialize;
 
-use newheel_net::out::emit;
-use newheel_net::parse::{FailSpec, parse_fail, parse_mode, parse_pair, parse_triple};
-use newheel_formats::description::RobotDescription;
 use newheel_core::geom::icr_of;
 use newheel_core::model::RobotModel;
 use newheel_core::strategy::{EjectReason, TerrainParams, solve_mode};
 use newheel_core::tick::ControlCore;
+use newheel_formats::description::RobotDescription;
+use newheel_net::out::emit;
+use newheel_net::parse::{FailSpec, parse_fail, parse_mode, parse_pair, parse_triple};
 
 /// Arguments of `newheel solve`.
 #[derive(Debug, Clone, Args)]

@@ -24,12 +24,12 @@ use zenoh::sample::Sample;
 
 use newheel_schemas::{Fault, Pose2, RobotId, RobotStatus, keys};
 
-use newheel_net::parse::parse_robot;
 use super::remote::{
     RemoteArgs, error_chain, print_line, query_status, secs, status_or_exit, unreachable_hint,
     with_session,
 };
 use newheel_core::geom::wrap_angle;
+use newheel_net::parse::parse_robot;
 use newheel_net::{NetError, decode_sample};
 
 /// How many of the most recent faults the report shows.

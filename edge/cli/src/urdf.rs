@@ -23,11 +23,11 @@ use clap::{ArgGroup, Args};
 use newheel_schemas::{FailureFlags, RobotId, RobotStatus, WheelLimits};
 use zenoh::Session;
 
-use newheel_net::parse::parse_robot;
 use super::remote::{RemoteArgs, error_chain, print_line, status_or_exit, with_session};
-use newheel_formats::description::RobotDescription;
 use newheel_core::model::{BodyParams, ModelError, RobotModel, Wheel};
+use newheel_formats::description::RobotDescription;
 use newheel_formats::urdf::to_urdf_string;
+use newheel_net::parse::parse_robot;
 
 /// Arguments of `newheel urdf`: exactly one of ROBOT or `--robot`.
 #[derive(Debug, Clone, Args)]
@@ -163,9 +163,9 @@ pub fn live_comment(status: &RobotStatus) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use newheel_net::testkit::sample_status;
     use crate::{Cli, Command};
     use clap::Parser;
+    use newheel_net::testkit::sample_status;
 
     #[test]
     fn the_live_model_has_the_status_mounts_and_default_limits() {

@@ -385,8 +385,8 @@ pub(crate) fn report_wait(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use newheel_net::testkit::{STEP, pair, reply_value, robot, sample_status};
     use newheel_net::encode_payload;
+    use newheel_net::testkit::{STEP, pair, reply_value, robot, sample_status};
     use newheel_schemas::{WireFormat, keys};
     use tokio::time::timeout;
 

@@ -3,7 +3,7 @@
 //! the 2N×3 matrix and takes its nalgebra SVD pseudo-inverse every tick, and
 //! re-derives the feasible set (an eigen-decomposition) every tick.
 //!
-//! Run: `cargo bench -p newheel-edge --bench control_tick`.
+//! Run: `cargo bench -p newheel-core --bench control_tick`.
 
 // Benchmark fixtures are built from constants; a panic is a broken bench.
 #![allow(clippy::unwrap_used)]

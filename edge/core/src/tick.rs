@@ -2,14 +2,16 @@
 //! onto the feasible set (the mode solve of the tick), inverse kinematics
 //! with cosine scaling against the measured headings, forward kinematics
 //! from the measurements, and the drag force shares when a wheel is being
-//! dragged. Allocation-free after the first tick.
+//! dragged. Allocation-free after the first tick. [`ControlCore::demands`]
+//! then gives each wheel what the body sends it: heading, speed, the
+//! feed-forward of eq. 2 and its share of a dragged wheel's load.
 
 use nalgebra::Vector2;
 use newheel_schemas::Twist2;
 
 use crate::geom::{point_velocity, unit};
 use crate::kinematics::{
-    FkOutput, ForwardKinematics, IkOutput, InverseKinematics, WheelMeasurement,
+    FkOutput, ForwardKinematics, IkOutput, InverseKinematics, WheelMeasurement, wheel_feedforward,
 };
 use crate::model::RobotModel;
 use crate::strategy::{DragProblem, ModeSolution, TerrainParams, level_loads};
@@ -43,6 +45,22 @@ pub struct TickOutput<'a> {
     /// the same sign convention as its speed (zeros unless a wheel is being
     /// dragged).
     pub forces: &'a [f64],
+}
+
+/// What one wheel is told after a tick (the setpoint without its
+/// addressing, sequence and lifetime). SI units.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct WheelDemand {
+    /// Target heading, body frame, rad.
+    pub heading: f64,
+    /// Target signed rim speed, m/s.
+    pub speed: f64,
+    /// Feed-forward steering rate, rad/s (eq. 2; 0 when it cannot steer).
+    pub heading_rate: f64,
+    /// Feed-forward rim acceleration, m/s² (eq. 2; 0 when it cannot drive).
+    pub accel: f64,
+    /// Its share of a dragged wheel's load, N (eqs. 15-16).
+    pub force: f64,
 }
 
 impl ControlCore {
@@ -92,6 +110,37 @@ impl ControlCore {
             t.map_or(0.0, |t| t.speed),
             self.fk_out.residuals.get(i).copied().unwrap_or(0.0),
         )
+    }
+
+    /// Each wheel's command after the last tick, in model order: its
+    /// target, with the feed-forward of the realised twist's change from
+    /// `previous` (the twist realised the tick before) over `dt` s.
+    pub fn demands(&self, previous: Twist2, dt: f64) -> impl Iterator<Item = WheelDemand> + '_ {
+        let realised = self.ik_out.twist;
+        let dtwist = if dt > 0.0 {
+            Twist2 {
+                vx: (realised.vx - previous.vx) / dt,
+                vy: (realised.vy - previous.vy) / dt,
+                wz: (realised.wz - previous.wz) / dt,
+            }
+        } else {
+            Twist2::ZERO
+        };
+        self.model
+            .wheels()
+            .iter()
+            .zip(&self.ik_out.wheels)
+            .zip(&self.forces)
+            .map(move |((w, t), force)| {
+                let ff = wheel_feedforward(realised, dtwist, w.mount.x, w.mount.y, t.flipped);
+                WheelDemand {
+                    heading: t.heading,
+                    speed: t.speed,
+                    heading_rate: if w.can_steer() { ff.heading_rate } else { 0.0 },
+                    accel: if w.can_drive() { ff.accel } else { 0.0 },
+                    force: *force,
+                }
+            })
     }
 
     /// One tick. `twist` is the wanted body twist about the origin;

@@ -40,7 +40,10 @@
 //! Only Zenoh's stable API is used (no `unstable` or `internal` feature).
 
 // Test fixtures: a panic is how a fixture reports a broken harness.
-#![cfg_attr(any(test, feature = "testkit"), allow(clippy::unwrap_used, clippy::expect_used))]
+#![cfg_attr(
+    any(test, feature = "testkit"),
+    allow(clippy::unwrap_used, clippy::expect_used)
+)]
 
 pub mod args;
 pub mod codec;

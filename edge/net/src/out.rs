@@ -41,4 +41,3 @@ fn write_stdout(args: std::fmt::Arguments<'_>) -> Result<bool> {
         Err(e) => Err(anyhow::Error::new(e).context("writing to stdout")),
     }
 }
-

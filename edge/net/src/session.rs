@@ -203,8 +203,8 @@ where
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::testkit::reply_value;
     use crate::codec::{decode_query, decode_sample, encode_payload, query_wants_json};
+    use crate::testkit::reply_value;
     use newheel_schemas::{Twist2, WireFormat};
     use tokio::time::timeout;
 
@@ -311,10 +311,7 @@ mod tests {
         })
         .await
         .unwrap();
-        assert_eq!(
-            crate::codec::format_of(answer.encoding()),
-            WireFormat::Json
-        );
+        assert_eq!(crate::codec::format_of(answer.encoding()), WireFormat::Json);
         assert_eq!(decode_sample::<Twist2>(&answer).unwrap(), twist());
         serve.abort();
 

@@ -6,7 +6,7 @@
 //! matrix. newheel solves the mode once per reconfiguration and solves FK in
 //! closed form. Medians of batch means, both in the same run.
 //!
-//! The criterion benches (`cargo bench -p newheel-edge --bench
+//! The criterion benches (`cargo bench -p newheel-core --bench
 //! control_tick`) give the same comparison with confidence intervals.
 
 use std::hint::black_box;

@@ -65,7 +65,6 @@ impl FaultTracker {
     }
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -147,5 +146,4 @@ mod tests {
         assert_eq!(new.len(), 1 + s.faults.len());
         assert!(tracker.update(&s).is_empty());
     }
-
 }

@@ -61,7 +61,6 @@ use newheel_schemas::{
 };
 use serde::Serialize;
 
-
 pub use read::{ChannelInfo, Recording};
 
 /// Target uncompressed chunk size, bytes.

@@ -1,22 +1,25 @@
 //! The body and wheel state machines stepped together in one process, with
 //! no network: discovery, reconfiguration, commands, the watchdog. The
-//! same wiring the simulator's fast mode uses.
+//! same router ([`Lockstep`]) the simulator's fast mode uses, on ideal
+//! actuators instead of the physics.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::collections::HashSet;
 
 use newheel_body_agent::{BodyAction, BodyConfig, BodyCore, BodyEvent};
+use newheel_schemas::ActuatorCommand;
 use newheel_schemas::{
-    Command, CommandReply, Coupling, DriveCommand, ErrorCode, FailCommand, FailureKind,
-    GotoCommand, InstanceId, ModeCommand, ModeRequest, MotionMode, Mount, RobotId, SensorReading,
-    WheelCommand, WheelId, WheelLimits,
+    Command, CommandReply, DriveCommand, ErrorCode, FailCommand, FailureKind, GotoCommand,
+    InstanceId, ModeCommand, ModeRequest, MotionMode, Mount, RobotId, SensorReading, WheelCommand,
+    WheelId, WheelLimits,
 };
-use newheel_wheel_agent::core::{WheelAction, WheelCore, WheelCoreConfig, WheelEvent};
+use newheel_sim_agent::lockstep::{Lockstep, Plant};
+use newheel_wheel_agent::core::{WheelCore, WheelCoreConfig, WheelEvent};
 use newheel_wheel_agent::hardware::{Hardware, IdealHardware};
 
+/// A module's ideal actuators, and how its link and sensors misbehave.
 struct Module {
-    core: WheelCore,
     hw: IdealHardware,
     /// Deliver this module's states to the body (false = frozen).
     talking: bool,
@@ -24,12 +27,27 @@ struct Module {
     stale: Option<SensorReading>,
 }
 
-struct World {
-    body: BodyCore,
+/// Ideal actuators as the router's plant.
+struct Ideal {
     modules: Vec<Module>,
+}
+
+impl Plant for Ideal {
+    fn actuate(&mut self, k: usize, cmd: ActuatorCommand, t: f64) {
+        self.modules[k].hw.write(&cmd, t);
+    }
+
+    fn delivers(&self, k: usize) -> bool {
+        self.modules[k].talking
+    }
+}
+
+/// The body and its wheels in lockstep, on ideal actuators.
+struct World {
+    cores: Lockstep,
+    plant: Ideal,
     t: f64,
     dt: f64,
-    body_out: Vec<BodyAction>,
 }
 
 fn robot() -> RobotId {
@@ -40,170 +58,59 @@ const SQUARE: [(f64, f64); 4] = [(0.3, 0.3), (-0.3, 0.3), (-0.3, -0.3), (0.3, -0
 
 impl World {
     fn new() -> Self {
+        let mut cfg = BodyConfig::new(robot());
+        cfg.status_period = None;
         World {
-            body: BodyCore::new(BodyConfig::new(robot())),
-            modules: Vec::new(),
+            cores: Lockstep::new(BodyCore::new(cfg), Vec::new()),
+            plant: Ideal {
+                modules: Vec::new(),
+            },
             t: 0.0,
             dt: 0.02,
-            body_out: Vec::new(),
         }
     }
 
     fn plug(&mut self, id: &str, x: f64, y: f64) {
         let cfg = WheelCoreConfig::new(
             WheelId::new(id).unwrap(),
-            InstanceId(self.modules.len() as u64 + 1),
+            InstanceId(self.cores.wheels.len() as u64 + 1),
             WheelLimits::default(),
         );
-        let mut m = Module {
-            core: WheelCore::new(cfg),
+        self.cores.wheels.push(WheelCore::new(cfg));
+        self.plant.modules.push(Module {
             hw: IdealHardware::new(WheelLimits::default()),
             talking: true,
             stale: None,
-        };
-        let mut acts = Vec::new();
-        m.core.handle(
-            self.t,
-            WheelEvent::Coupling(Coupling {
-                robot: Some(robot()),
-                mount: Mount { x, y, yaw: 0.0 },
-            }),
-            &mut acts,
-        );
-        self.modules.push(m);
-        let i = self.modules.len() - 1;
-        self.route_wheel(i, acts);
+        });
+        let k = self.cores.wheels.len() - 1;
+        let mount = Mount { x, y, yaw: 0.0 };
+        self.cores.couple(&mut self.plant, self.t, k, mount);
     }
 
     fn unplug(&mut self, id: &str) {
-        let i = self.index(id);
-        let mut acts = Vec::new();
-        self.modules[i].core.handle(
-            self.t,
-            WheelEvent::Coupling(Coupling {
-                robot: None,
-                mount: Mount::default(),
-            }),
-            &mut acts,
-        );
-        self.route_wheel(i, acts);
+        let k = self.index(id);
+        self.cores.decouple(&mut self.plant, self.t, k);
     }
 
     fn index(&self, id: &str) -> usize {
-        self.modules
-            .iter()
-            .position(|m| m.core.id().as_str() == id)
-            .unwrap()
-    }
-
-    fn route_wheel(&mut self, i: usize, acts: Vec<WheelAction>) {
-        let t = self.t;
-        let mut joined = false;
-        for a in acts {
-            match a {
-                WheelAction::Warn(_) => {}
-                WheelAction::Join { info, .. } => {
-                    joined = true;
-                    self.body.handle(
-                        t,
-                        BodyEvent::WheelAlive {
-                            wheel: info.id.clone(),
-                            instance: info.instance,
-                        },
-                        &mut self.body_out,
-                    );
-                }
-                WheelAction::Leave { .. } => {
-                    let id = self.modules[i].core.id().clone();
-                    let inst = self.modules[i].core.config().instance;
-                    self.body.handle(
-                        t,
-                        BodyEvent::WheelGone {
-                            wheel: id,
-                            instance: inst,
-                        },
-                        &mut self.body_out,
-                    );
-                }
-                WheelAction::Actuate(cmd) => self.modules[i].hw.write(&cmd, t),
-                WheelAction::PublishState { state, .. } => {
-                    if self.modules[i].talking {
-                        let wheel = self.modules[i].core.id().clone();
-                        self.body.handle(
-                            t,
-                            BodyEvent::WheelState { wheel, state },
-                            &mut self.body_out,
-                        );
-                    }
-                }
-                WheelAction::UpdateInfo(_) => {}
-            }
-        }
-        if joined {
-            let body = self.body.config().instance;
-            let mut acts = Vec::new();
-            self.modules[i]
-                .core
-                .handle(t, WheelEvent::BodyAlive(body), &mut acts);
-            self.route_wheel(i, acts);
-        }
-        self.route_body();
-    }
-
-    fn route_body(&mut self) {
-        while !self.body_out.is_empty() {
-            let acts: Vec<BodyAction> = std::mem::take(&mut self.body_out);
-            for a in acts {
-                match a {
-                    BodyAction::FetchInfo { wheel, .. } => {
-                        if let Some(info) = self
-                            .modules
-                            .iter()
-                            .find(|m| m.core.id() == &wheel)
-                            .and_then(|m| m.core.info())
-                        {
-                            self.body.handle(
-                                self.t,
-                                BodyEvent::WheelInfo(info),
-                                &mut self.body_out,
-                            );
-                        }
-                    }
-                    BodyAction::Setpoint { wheel, setpoint } => {
-                        if let Some(i) = self.modules.iter().position(|m| m.core.id() == &wheel) {
-                            let mut acts = Vec::new();
-                            self.modules[i].core.handle(
-                                self.t,
-                                WheelEvent::Setpoint(setpoint),
-                                &mut acts,
-                            );
-                            for act in acts {
-                                if let WheelAction::Actuate(cmd) = act {
-                                    self.modules[i].hw.write(&cmd, self.t);
-                                }
-                            }
-                        }
-                    }
-                    BodyAction::Log(_) | BodyAction::Warn(_) | BodyAction::Release { .. } => {}
-                }
-            }
-        }
+        self.cores.index(&WheelId::new(id).unwrap()).unwrap()
     }
 
     fn step(&mut self) {
         self.t += self.dt;
-        for i in 0..self.modules.len() {
-            let fresh = self.modules[i].hw.read(self.t);
-            let s = self.modules[i].stale.unwrap_or(fresh);
-            let mut acts = Vec::new();
-            self.modules[i]
-                .core
-                .handle(self.t, WheelEvent::Sensors(s), &mut acts);
-            self.route_wheel(i, acts);
+        for k in 0..self.cores.wheels.len() {
+            let fresh = self.plant.modules[k].hw.read(self.t);
+            let s = self.plant.modules[k].stale.unwrap_or(fresh);
+            self.cores
+                .wheel_event(&mut self.plant, self.t, k, WheelEvent::Sensors(s));
         }
-        self.body
-            .handle(self.t, BodyEvent::Tick, &mut self.body_out);
-        self.route_body();
+        self.cores
+            .body_event(&mut self.plant, self.t, BodyEvent::Tick);
+    }
+
+    /// Hands the body an event directly (a forged input, say).
+    fn body_event(&mut self, ev: BodyEvent) {
+        self.cores.body_event(&mut self.plant, self.t, ev);
     }
 
     fn run_for(&mut self, secs: f64) {
@@ -214,13 +121,12 @@ impl World {
     }
 
     fn command(&mut self, cmd: Command) -> CommandReply {
-        let r = self.body.command(self.t, cmd, &mut self.body_out);
-        self.route_body();
-        r
+        self.cores.command(&mut self.plant, self.t, cmd)
     }
 
     fn wheels_in_model(&self) -> HashSet<String> {
-        self.body
+        self.cores
+            .body
             .model()
             .map(|m| m.wheels().iter().map(|w| w.id.to_string()).collect())
             .unwrap_or_default()
@@ -248,8 +154,15 @@ fn wheel(id: &str) -> WheelId {
 fn four_wheels_join_and_the_robot_reaches_a_goal() {
     let mut w = World::square();
     assert_eq!(w.wheels_in_model().len(), 4);
-    assert_eq!(w.body.solution().unwrap().mode, MotionMode::Omni);
-    let mount = w.body.model().unwrap().wheel(&wheel("w2")).unwrap().mount;
+    assert_eq!(w.cores.body.solution().unwrap().mode, MotionMode::Omni);
+    let mount = w
+        .cores
+        .body
+        .model()
+        .unwrap()
+        .wheel(&wheel("w2"))
+        .unwrap()
+        .mount;
     assert_eq!((mount.x, mount.y), (-0.3, 0.3));
     assert!(matches!(
         w.command(goto(1.0, 0.5, 1.0)),
@@ -257,11 +170,11 @@ fn four_wheels_join_and_the_robot_reaches_a_goal() {
     ));
     for _ in 0..1500 {
         w.step();
-        if w.body.status(w.t).goal_reached {
+        if w.cores.body.status(w.t).goal_reached {
             break;
         }
     }
-    let s = w.body.status(w.t);
+    let s = w.cores.body.status(w.t);
     assert!(s.goal_reached, "pose {:?}", s.pose);
     assert!((s.pose.x - 1.0).hypot(s.pose.y - 0.5) < 0.05);
 }
@@ -280,16 +193,16 @@ fn reconfigures_on_join_leave_failure_and_ejection() {
         kind: FailureKind::Steer,
     }));
     assert!(matches!(r, CommandReply::Ack { .. }), "{r:?}");
-    assert_eq!(w.body.solution().unwrap().mode, MotionMode::Ackermann);
+    assert_eq!(w.cores.body.solution().unwrap().mode, MotionMode::Ackermann);
     w.command(Command::Repair(WheelCommand { wheel: wheel("w3") }));
-    assert_eq!(w.body.solution().unwrap().mode, MotionMode::Omni);
+    assert_eq!(w.cores.body.solution().unwrap().mode, MotionMode::Omni);
     w.command(Command::Eject(WheelCommand { wheel: wheel("w1") }));
     assert_eq!(w.wheels_in_model().len(), 3);
-    assert!(w.body.status(w.t).ejected.contains(&wheel("w1")));
+    assert!(w.cores.body.status(w.t).ejected.contains(&wheel("w1")));
     // The ejected wheel gets no more setpoints: it goes to holding.
     w.run_for(0.5);
     let i = w.index("w1");
-    let s = w.modules[i].hw.read(w.t);
+    let s = w.plant.modules[i].hw.read(w.t);
     assert!(s.wheel_speed.abs() < 1e-3);
 }
 
@@ -299,9 +212,9 @@ fn a_wheel_whose_sensors_freeze_flags_itself_and_the_body_logs_the_evidence() {
     w.command(goto(2.0, 0.0, 0.0));
     w.run_for(1.0);
     let t = w.t;
-    w.modules[1].stale = Some(w.modules[1].hw.read(t));
+    w.plant.modules[1].stale = Some(w.plant.modules[1].hw.read(t));
     w.run_for(0.3);
-    let s = w.body.status(w.t);
+    let s = w.cores.body.status(w.t);
     let w2 = s.wheels.iter().find(|x| x.id.as_str() == "w2").unwrap();
     assert!(w2.steer_failed && w2.drive_failed, "{w2:?}");
     let fault = s
@@ -329,6 +242,7 @@ fn a_wheel_whose_sensors_freeze_flags_itself_and_the_body_logs_the_evidence() {
     // Logged once, however many states and infos follow.
     w.run_for(0.5);
     let n = w
+        .cores
         .body
         .status(w.t)
         .faults
@@ -336,7 +250,7 @@ fn a_wheel_whose_sensors_freeze_flags_itself_and_the_body_logs_the_evidence() {
         .filter(|f| f.detection.is_some())
         .count();
     assert_eq!(n, 1);
-    assert_eq!(w.body.detections().count(), 1);
+    assert_eq!(w.cores.body.detections().count(), 1);
 }
 
 #[test]
@@ -349,14 +263,14 @@ fn keeps_driving_through_a_failure_mid_run() {
         kind: FailureKind::Steer,
     }));
     // The goal survives the mode change: re-issue is not needed.
-    assert_eq!(w.body.solution().unwrap().mode, MotionMode::Ackermann);
+    assert_eq!(w.cores.body.solution().unwrap().mode, MotionMode::Ackermann);
     for _ in 0..3000 {
         w.step();
-        if w.body.status(w.t).goal_reached {
+        if w.cores.body.status(w.t).goal_reached {
             break;
         }
     }
-    let s = w.body.status(w.t);
+    let s = w.cores.body.status(w.t);
     assert!(s.goal_reached, "{:?}", s.pose);
 }
 
@@ -364,7 +278,7 @@ fn keeps_driving_through_a_failure_mid_run() {
 fn watchdog_drops_a_silent_wheel_and_takes_it_back() {
     let mut w = World::square();
     let i = w.index("w4");
-    w.modules[i].talking = false;
+    w.plant.modules[i].talking = false;
     // 3 periods of 20 ms, checked every 20 ms tick: lost within 80 ms.
     w.run_for(0.08);
     assert_eq!(
@@ -372,7 +286,7 @@ fn watchdog_drops_a_silent_wheel_and_takes_it_back() {
         3,
         "lost within 3 periods + a tick"
     );
-    w.modules[i].talking = true;
+    w.plant.modules[i].talking = true;
     w.run_for(0.04);
     assert_eq!(w.wheels_in_model().len(), 4);
 }
@@ -387,7 +301,7 @@ fn bad_commands_are_refused_and_change_nothing() {
         duration: None,
     }));
     w.run_for(0.2);
-    let before_mode = w.body.solution().unwrap().mode;
+    let before_mode = w.cores.body.solution().unwrap().mode;
     let bad = [
         (
             Command::Drive(DriveCommand {
@@ -433,10 +347,10 @@ fn bad_commands_are_refused_and_change_nothing() {
             "{cmd:?} -> {r:?}"
         );
     }
-    assert_eq!(w.body.solution().unwrap().mode, before_mode);
+    assert_eq!(w.cores.body.solution().unwrap().mode, before_mode);
     // Still driving the accepted twist.
     w.run_for(0.2);
-    assert!(w.body.status(w.t).twist.vx > 0.15);
+    assert!(w.cores.body.status(w.t).twist.vx > 0.15);
 }
 
 /// Regression: a `cmd_vel` waited for the next periodic tick (up to one
@@ -455,7 +369,9 @@ fn cmd_vel_acts_at_once_but_a_flood_does_not_flood_setpoints() {
     // Half a period after the last tick: setpoints go out at once.
     w.t += 0.01;
     let mut out = Vec::new();
-    w.body.handle(w.t, BodyEvent::CmdVel(drive(0.2)), &mut out);
+    w.cores
+        .body
+        .handle(w.t, BodyEvent::CmdVel(drive(0.2)), &mut out);
     let setpoints = |out: &[BodyAction]| {
         out.iter()
             .filter(|a| matches!(a, BodyAction::Setpoint { .. }))
@@ -465,18 +381,20 @@ fn cmd_vel_acts_at_once_but_a_flood_does_not_flood_setpoints() {
     // 1 ms later: accepted, but no extra tick yet: one is due 2 ms after
     // the last.
     out.clear();
-    w.body
+    w.cores
+        .body
         .handle(w.t + 0.001, BodyEvent::CmdVel(drive(0.3)), &mut out);
     assert_eq!(setpoints(&out), 0, "{out:?}");
-    let due = w.body.extra_tick_at().expect("an extra tick is due");
+    let due = w.cores.body.extra_tick_at().expect("an extra tick is due");
     assert!((due - (w.t + 0.002)).abs() < 1e-12, "{due}");
-    w.body.handle(due, BodyEvent::Tick, &mut out);
+    w.cores.body.handle(due, BodyEvent::Tick, &mut out);
     assert_eq!(setpoints(&out), 4, "{out:?}");
-    assert_eq!(w.body.extra_tick_at(), None);
+    assert_eq!(w.cores.body.extra_tick_at(), None);
     w.t = due;
     // 2 ms after that tick: at once again.
     out.clear();
-    w.body
+    w.cores
+        .body
         .handle(w.t + 0.0021, BodyEvent::CmdVel(drive(0.4)), &mut out);
     assert_eq!(setpoints(&out), 4, "{out:?}");
     // Right after a periodic tick, teleop still acts at once: only extra
@@ -484,7 +402,8 @@ fn cmd_vel_acts_at_once_but_a_flood_does_not_flood_setpoints() {
     w.t += 0.1;
     w.step();
     out.clear();
-    w.body
+    w.cores
+        .body
         .handle(w.t + 0.0001, BodyEvent::CmdVel(drive(0.2)), &mut out);
     assert_eq!(setpoints(&out), 4, "{out:?}");
 }
@@ -504,7 +423,7 @@ fn more_out_of_range_inputs_are_refused_and_change_nothing() {
     };
     w.command(Command::Drive(d(0.2, 0.0, 0.0, None)));
     w.run_for(0.2);
-    let before = w.body.status(w.t);
+    let before = w.cores.body.status(w.t);
     let bad = [
         (
             Command::Drive(d(0.0, f64::NEG_INFINITY, 0.0, None)),
@@ -574,7 +493,7 @@ fn more_out_of_range_inputs_are_refused_and_change_nothing() {
     );
     // Bad cmd_vel twists: each is counted, the first logged (the rest
     // within the second are rate-limited), none replaces the twist.
-    let refused_before = w.body.refused().cmd_vel;
+    let refused_before = w.cores.body.refused().cmd_vel;
     let mut warned = 0;
     for bad in [
         d(f64::NAN, 0.0, 0.0, None),
@@ -583,16 +502,16 @@ fn more_out_of_range_inputs_are_refused_and_change_nothing() {
         d(0.0, 0.0, -1e3, None),
     ] {
         let mut out = Vec::new();
-        w.body.handle(w.t, BodyEvent::CmdVel(bad), &mut out);
+        w.cores.body.handle(w.t, BodyEvent::CmdVel(bad), &mut out);
         warned += out
             .iter()
             .filter(|a| matches!(a, BodyAction::Warn(m) if m.contains("refused cmd_vel twists")))
             .count();
     }
     assert_eq!(warned, 1, "one line, then rate-limited");
-    assert_eq!(w.body.refused().cmd_vel, refused_before + 4);
+    assert_eq!(w.cores.body.refused().cmd_vel, refused_before + 4);
     w.run_for(0.2);
-    let after = w.body.status(w.t);
+    let after = w.cores.body.status(w.t);
     assert_eq!(after.mode, before.mode);
     assert_eq!(after.ejected, before.ejected);
     assert_eq!(w.wheels_in_model().len(), 4);
@@ -608,10 +527,10 @@ fn more_out_of_range_inputs_are_refused_and_change_nothing() {
 fn forged_state_lockout_far_jumps_are_refused_and_the_real_stream_goes_on() {
     let mut w = World::square();
     let i = w.index("w1");
-    let inst = w.modules[i].core.config().instance;
-    let real = w.body.status(w.t).wheels[0].clone();
+    let inst = w.cores.wheels[i].config().instance;
+    let real = w.cores.body.status(w.t).wheels[0].clone();
     assert!(real.online);
-    let before = w.body.refused().states;
+    let before = w.cores.body.refused().states;
     for _ in 0..3 {
         let forged = newheel_schemas::WheelState {
             instance: inst,
@@ -627,17 +546,12 @@ fn forged_state_lockout_far_jumps_are_refused_and_the_real_stream_goes_on() {
             info_rev: 1,
             refused: 0,
         };
-        let mut out = Vec::new();
-        w.body.handle(
-            w.t,
-            BodyEvent::WheelState {
-                wheel: wheel("w1"),
-                state: forged,
-            },
-            &mut out,
-        );
+        w.body_event(BodyEvent::WheelState {
+            wheel: wheel("w1"),
+            state: forged,
+        });
     }
-    assert_eq!(w.body.refused().states, before + 3);
+    assert_eq!(w.cores.body.refused().states, before + 3);
     // The real states go on being taken: w1 never goes missing.
     w.command(Command::Drive(DriveCommand {
         vx: 0.2,
@@ -646,7 +560,7 @@ fn forged_state_lockout_far_jumps_are_refused_and_the_real_stream_goes_on() {
         duration: None,
     }));
     w.run_for(1.0);
-    let s = w.body.status(w.t);
+    let s = w.cores.body.status(w.t);
     let w1 = s.wheels.iter().find(|x| x.id.as_str() == "w1").unwrap();
     assert!(w1.online && w1.speed > 0.1, "{w1:?}");
     assert!(
@@ -662,7 +576,7 @@ fn forged_state_lockout_far_jumps_are_refused_and_the_real_stream_goes_on() {
 #[test]
 fn far_icr_the_body_speed_limit_holds_after_projection() {
     let mut w = World::square();
-    let limit = w.body.config().planner.max_speed;
+    let limit = w.cores.body.config().planner.max_speed;
     for icr in [(0.0, 1e4), (-9e3, 0.0), (0.0, 0.0)] {
         let r = w.command(Command::Mode(ModeCommand {
             mode: ModeRequest::Omni,
@@ -676,11 +590,11 @@ fn far_icr_the_body_speed_limit_holds_after_projection() {
             duration: None,
         }));
         w.run_for(2.0);
-        let s = w.body.status(w.t);
+        let s = w.cores.body.status(w.t);
         let v = s.twist.vx.hypot(s.twist.vy);
         assert!(v <= limit * 1.05, "icr {icr:?}: {v} m/s over {limit}");
         assert!(
-            s.twist.wz.abs() <= w.body.config().planner.max_yaw_rate * 1.05,
+            s.twist.wz.abs() <= w.cores.body.config().planner.max_yaw_rate * 1.05,
             "{:?}",
             s.twist
         );
