@@ -775,7 +775,7 @@ mod tests {
 
     #[test]
     fn the_examples_round_trip_through_urdf_text() {
-        let dir = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../config/robots");
+        let dir = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../config/robots");
         for name in ["square4", "triangle3", "asym5"] {
             let m = RobotDescription::load_model(&dir.join(format!("{name}.toml"))).unwrap();
             let back = from_urdf_str(&to_urdf_string(&m).unwrap()).unwrap();

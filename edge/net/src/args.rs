@@ -778,7 +778,7 @@ mod tests {
     fn bad_endpoint_is_refused_with_its_key() {
         let err = parse(&["-e", "not an endpoint"]).to_config().unwrap_err();
         match err {
-            NetError::ConfigValue { key, .. } => assert_eq!(key, "connect/endpoints"),
+            NetError::BadEndpoint { flag, .. } => assert_eq!(flag, "--connect"),
             other => panic!("{other:?}"),
         }
     }
