@@ -16,6 +16,11 @@ impl BodyCore {
         self.intent.goal_reached()
     }
 
+    /// The go-to goal, if any.
+    pub fn status_goal(&self) -> Option<newheel_schemas::Pose2> {
+        self.intent.goal()
+    }
+
     /// One status line per known wheel, and the ejected ones.
     fn wheel_statuses(&self) -> (Vec<WheelStatus>, Vec<newheel_schemas::WheelId>) {
         let control = self.reconfig.control();

@@ -12,7 +12,8 @@ use newheel_schemas::FailureKind;
 
 use newheel_formats::record::Recorder;
 
-use crate::run::{RunResult, run_fast, run_fast_recorded};
+use crate::result::RunResult;
+use crate::run::{run_fast, run_fast_recorded};
 use crate::scenario::{Detectors, FailureEvent, Scenario, list};
 use crate::terrain::Preset;
 
@@ -187,7 +188,7 @@ pub fn parse_fail(s: &str) -> Result<FailureEvent, String> {
 fn table(r: &RunResult) -> String {
     use std::fmt::Write as _;
     let mut o = String::new();
-    let row = |o: &mut String, name: &str, p: &crate::run::PhaseResult| {
+    let row = |o: &mut String, name: &str, p: &crate::result::PhaseResult| {
         let _ = writeln!(
             o,
             "{:<26} {:>7} {:>8.1} {:>9.3} {:>9.3} {:>9.2} {:>9.1}  {}",
@@ -211,7 +212,7 @@ fn table(r: &RunResult) -> String {
         "{:<26} {:>7} {:>8} {:>9} {:>9} {:>9} {:>9}  modes",
         "phase", "reached", "time s", "err m", "err rad", "path m", "energy J"
     );
-    let whole = crate::run::PhaseResult {
+    let whole = crate::result::PhaseResult {
         name: "whole run".into(),
         reached: r.reached,
         time_s: r.time_s,
@@ -326,7 +327,7 @@ fn output(
 fn serve(args: &ServeArgs) -> Result<ExitCode> {
     let mut robots = Vec::new();
     for (k, path) in args.robot.iter().enumerate() {
-        let model = crate::run::load_robot(path)?;
+        let model = crate::result::load_robot(path)?;
         let pose = newheel_schemas::Pose2 {
             x: 0.0,
             y: 3.0 * k as f64,
@@ -380,7 +381,7 @@ fn demo(args: &DemoArgs) -> Result<ExitCode> {
 
 /// The id of the scenario's robot.
 fn robot_of(s: &Scenario) -> Result<newheel_schemas::RobotId> {
-    let model = crate::run::load_robot(&s.robot)
+    let model = crate::result::load_robot(&s.robot)
         .with_context(|| format!("loading {}", s.robot.display()))?;
     Ok(model.id().clone())
 }

@@ -22,7 +22,7 @@ use serde::Serialize;
 
 use crate::fast::FastSim;
 use crate::physics::{HwFault, SensorNoise};
-use crate::run::{REACH_HEADING_RAD, REACH_POSITION_M, pose_error};
+use crate::result::{REACH_HEADING_RAD, REACH_POSITION_M, pose_error};
 use crate::scenario::Detectors;
 use crate::terrain::{Preset, Terrain};
 

@@ -117,7 +117,7 @@ pub fn detection(args: &DetectionArgs) -> Result<ExitCode> {
         .clone()
         .unwrap_or_else(|| scenario_dir().join("../robots/square4.toml"));
     let model =
-        crate::run::load_robot(&path).with_context(|| format!("loading {}", path.display()))?;
+        crate::result::load_robot(&path).with_context(|| format!("loading {}", path.display()))?;
     let wheel = match &args.wheel {
         Some(w) => {
             if model.index_of(w).is_none() {

@@ -23,13 +23,16 @@ pub mod cli;
 pub mod detection;
 pub mod detection_cli;
 pub mod distributed;
+pub mod driver;
 pub mod fast;
 pub mod lockstep;
 pub mod physics;
+pub mod result;
 pub mod run;
 pub mod scenario;
 pub mod server;
 pub mod terrain;
+pub mod zenoh_world;
 
 /// The trajectory trace and its plot now live in `newheel_formats` (so that
 /// `newheel replay` can plot a recording); re-exported under their old paths.

@@ -262,6 +262,29 @@ impl Scenario {
         Ok(s)
     }
 
+    /// Every wheel an event names is one of `ids`; else the first that
+    /// is not.
+    ///
+    /// # Errors
+    ///
+    /// The unknown wheel's id.
+    pub fn check_wheels(&self, ids: &[String]) -> Result<(), String> {
+        for p in &self.phases {
+            for w in p
+                .failures
+                .iter()
+                .map(|f| &f.wheel)
+                .chain(p.ejections.iter().map(|e| &e.wheel))
+                .chain(&p.repairs)
+            {
+                if !ids.contains(w) {
+                    return Err(w.clone());
+                }
+            }
+        }
+        Ok(())
+    }
+
     fn check(&self) -> Result<(), String> {
         if self.phases.is_empty() {
             return Err("a scenario needs at least one [[phases]]".to_owned());

@@ -8,7 +8,7 @@
 
 use newheel_schemas::{DetectedBy, FailureKind, Pose2, WheelId};
 use newheel_sim_agent::detection::{DETECTION_GOAL_S, healthy_run, matrix_cell};
-use newheel_sim_agent::run::load_robot;
+use newheel_sim_agent::result::load_robot;
 use newheel_sim_agent::scenario::{Detectors, scenario_dir};
 use newheel_sim_agent::terrain::Preset;
 

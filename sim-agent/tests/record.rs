@@ -7,7 +7,8 @@
 use std::io::Cursor;
 
 use newheel_formats::record::{Recorder, Recording};
-use newheel_sim_agent::run::{RunResult, run_fast_recorded};
+use newheel_sim_agent::result::RunResult;
+use newheel_sim_agent::run::run_fast_recorded;
 use newheel_sim_agent::scenario::Scenario;
 
 fn record(name: &str) -> (RunResult, Vec<u8>) {

@@ -3,14 +3,15 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use newheel_sim_agent::run::{REACH_HEADING_RAD, REACH_POSITION_M, run_fast};
+use newheel_sim_agent::result::{REACH_HEADING_RAD, REACH_POSITION_M};
+use newheel_sim_agent::run::run_fast;
 use newheel_sim_agent::scenario::{Detectors, Scenario, list};
 
 fn check(name: &str) {
     let s = Scenario::load(name).unwrap();
     let (res, trace) = run_fast(&s, &mut |_, _| {}).unwrap();
     let phases = res.phases.clone().unwrap_or_else(|| {
-        vec![newheel_sim_agent::run::PhaseResult {
+        vec![newheel_sim_agent::result::PhaseResult {
             name: "to goal".into(),
             reached: res.reached,
             time_s: res.time_s,
@@ -130,14 +131,14 @@ scenario_tests! {
     silent_dead_3 => "silent-dead-3",
 }
 
-fn peak(res: &newheel_sim_agent::run::RunResult) -> f64 {
+fn peak(res: &newheel_sim_agent::result::RunResult) -> f64 {
     res.wheels
         .iter()
         .map(|w| w.peak_force_n)
         .fold(0.0, f64::max)
 }
 
-fn mean(res: &newheel_sim_agent::run::RunResult) -> f64 {
+fn mean(res: &newheel_sim_agent::result::RunResult) -> f64 {
     res.wheels.iter().map(|w| w.mean_force_n).sum::<f64>() / res.wheels.len() as f64
 }
 
@@ -196,7 +197,7 @@ fn same_seed_same_trajectory_bit_for_bit() {
 #[test]
 fn robot_from_urdf_runs_like_its_description() {
     let mut s = Scenario::load("omni-4").unwrap();
-    let model = newheel_sim_agent::run::load_robot(&s.robot).unwrap();
+    let model = newheel_sim_agent::result::load_robot(&s.robot).unwrap();
     let urdf = newheel_formats::urdf::to_urdf_string(&model).unwrap();
     let path = std::env::temp_dir().join(format!("newheel-sim-{}.urdf", std::process::id()));
     std::fs::write(&path, urdf).unwrap();
