@@ -54,11 +54,6 @@ pub fn status(robot: &RobotId) -> String {
     format!("{ROOT}/{robot}/status")
 }
 
-/// `newheel/*/status`: every robot's status, for discovery of robots.
-pub fn all_status() -> String {
-    format!("{ROOT}/*/status")
-}
-
 /// `newheel/<robot>/body/<instance>`: the body agent's liveliness token.
 pub fn body_alive(robot: &RobotId, instance: InstanceId) -> String {
     format!("{ROOT}/{robot}/body/{}", instance.to_chunk())

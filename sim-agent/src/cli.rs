@@ -46,7 +46,7 @@ pub enum Cmd {
     /// on each ground preset (detection time, classification, false
     /// blame, goal reached), then long healthy runs of random driving in
     /// which any detection is a false alarm. Exits 1 if a goal is missed.
-    Detection(crate::detection_cli::DetectionArgs),
+    Detection(crate::detect_cli::DetectionArgs),
     /// Serve the simulated world for agents started separately: robots from
     /// description files, each module's hardware interface (start one
     /// `wheel-agent --hardware sim --id W` per module and a `body-agent`),
@@ -466,7 +466,7 @@ pub fn main_with(cli: Cli) -> ExitCode {
         Cmd::Run(a) => run(a),
         Cmd::Demo(a) => demo(a),
         Cmd::Serve(a) => serve(a),
-        Cmd::Detection(a) => crate::detection_cli::detection(a),
+        Cmd::Detection(a) => crate::detect_cli::detection(a),
     };
     match result {
         Ok(c) => c,

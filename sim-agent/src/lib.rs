@@ -12,7 +12,7 @@
 //!   machines stepped with the physics in one process.
 //! - [`scenario`] — scenario files (`config/scenarios/*.toml`).
 //! - [`run`] — running a scenario and measuring it.
-//! - [`detection`] / [`detection_cli`] — measuring the failure detectors:
+//! - [`detect`] / [`detect_cli`] — measuring the failure detectors:
 //!   the silent-failure matrix and healthy false-alarm runs
 //!   (`sim-agent detection`).
 //! - [`trace`] / [`plot`] — what a run records, and its SVG plot
@@ -20,8 +20,8 @@
 //! - [`cli`] — the `sim-agent` command line.
 
 pub mod cli;
-pub mod detection;
-pub mod detection_cli;
+pub mod detect;
+pub mod detect_cli;
 pub mod distributed;
 pub mod driver;
 pub mod fast;

@@ -27,11 +27,6 @@ pub fn v2(v: Vec2) -> Vector2<f64> {
     Vector2::new(v.x, v.y)
 }
 
-/// A nalgebra vector as the wire type.
-pub fn from_v2(v: Vector2<f64>) -> Vec2 {
-    Vec2 { x: v.x, y: v.y }
-}
-
 /// The unit vector at `angle` rad.
 pub fn unit(angle: f64) -> Vector2<f64> {
     let (s, c) = angle.sin_cos();

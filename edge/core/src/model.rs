@@ -8,7 +8,7 @@ use nalgebra::Vector2;
 use newheel_schemas::{FailureFlags, Mount, RobotId, Vec2, WheelId, WheelLimits};
 use serde::{Deserialize, Serialize};
 
-use crate::geom::{unit, v2, wrap_angle};
+use crate::geom::{v2, wrap_angle};
 
 /// Standard gravity, m/s².
 pub const GRAVITY: f64 = 9.80665;
@@ -67,11 +67,6 @@ impl Wheel {
     /// The body-frame heading of a stuck wheel, rad.
     pub fn stuck_heading(&self) -> f64 {
         wrap_angle(self.mount.yaw + self.failures.steer_angle)
-    }
-
-    /// Unit vector of the stuck heading.
-    pub fn stuck_dir(&self) -> Vector2<f64> {
-        unit(self.stuck_heading())
     }
 }
 

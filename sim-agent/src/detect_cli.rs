@@ -1,5 +1,5 @@
 //! `sim-agent detection`: the failure matrix and the healthy runs of
-//! [`crate::detection`], as a table or JSON lines.
+//! [`crate::detect`], as a table or JSON lines.
 
 use std::fmt::Write as _;
 use std::io::IsTerminal;
@@ -12,7 +12,7 @@ use newheel_net::out::emit;
 use newheel_net::parse::parse_triple;
 use newheel_schemas::{FailureKind, Pose2, WheelId};
 
-use crate::detection::{DETECTION_GOAL_S, HealthyRun, MatrixCell, healthy_run, matrix_cell};
+use crate::detect::{DETECTION_GOAL_S, HealthyRun, MatrixCell, healthy_run, matrix_cell};
 use crate::scenario::{Detectors, scenario_dir};
 use crate::terrain::Preset;
 

@@ -7,7 +7,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use newheel_schemas::{DetectedBy, FailureKind, Pose2, WheelId};
-use newheel_sim_agent::detection::{DETECTION_GOAL_S, healthy_run, matrix_cell};
+use newheel_sim_agent::detect::{DETECTION_GOAL_S, healthy_run, matrix_cell};
 use newheel_sim_agent::result::load_robot;
 use newheel_sim_agent::scenario::{Detectors, scenario_dir};
 use newheel_sim_agent::terrain::Preset;
