@@ -10,15 +10,11 @@ use newheel_body_agent::args::Args;
 async fn main() -> ExitCode {
     newheel_net::init_logging();
     let args = Args::parse();
-    let config = match args.to_config() {
-        Ok(c) => c,
-        Err(e) => {
-            eprintln!("body-agent: error: {e:#}");
-            return ExitCode::from(1);
-        }
-    };
-    newheel_net::run_agent("body-agent", &args.zenoh, |session, shutdown| {
-        newheel_body_agent::run(config, session, shutdown)
-    })
+    newheel_net::run_agent(
+        "body-agent",
+        args.to_config(),
+        &args.zenoh,
+        newheel_body_agent::run,
+    )
     .await
 }

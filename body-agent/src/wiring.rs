@@ -20,7 +20,7 @@ use anyhow::{Context, Result};
 use newheel_core::refusals::RefusalLog;
 use newheel_net::{
     NetError, decode_payload, decode_sample, encode_payload, error_chain, format_of,
-    parameters_want_json,
+    parameters_want_json, watch_tokens,
 };
 use newheel_schemas::{
     CodecError, Command, CommandReply, DriveCommand, ErrorCode, InstanceId, Refusals, RobotId,
@@ -33,7 +33,6 @@ use zenoh::liveliness::LivelinessToken;
 use zenoh::pubsub::{Publisher, Subscriber};
 use zenoh::qos::{CongestionControl, Priority};
 use zenoh::query::{Query, Queryable};
-use zenoh::sample::SampleKind;
 
 use crate::event::BodyEvent;
 use crate::faults::RefusalKind;
@@ -265,25 +264,22 @@ async fn wheel_tokens(
     robot: &RobotId,
     tx: mpsc::Sender<BodyEvent>,
 ) -> Result<Subscriber<()>> {
-    session
-        .liveliness()
-        .declare_subscriber(keys::wheel_alive_all(robot))
-        .history(true)
-        .callback(move |sample| {
-            let Some(k) = keys::parse_wheel_alive(sample.key_expr().as_str()) else {
-                return;
-            };
+    let sub = watch_tokens(
+        session,
+        keys::wheel_alive_all(robot),
+        tx,
+        "discovery",
+        |key, alive| {
+            let k = keys::parse_wheel_alive(key)?;
             let (wheel, instance) = (k.wheel, k.instance);
-            let ev = match sample.kind() {
-                SampleKind::Put => BodyEvent::WheelAlive { wheel, instance },
-                SampleKind::Delete => BodyEvent::WheelGone { wheel, instance },
-            };
-            if tx.try_send(ev).is_err() {
-                tracing::error!("discovery queue full: a liveliness event was dropped");
-            }
-        })
-        .await
-        .map_err(anyhow::Error::from_boxed)
+            Some(if alive {
+                BodyEvent::WheelAlive { wheel, instance }
+            } else {
+                BodyEvent::WheelGone { wheel, instance }
+            })
+        },
+    );
+    sub.await
         .context("declaring the wheel liveliness subscriber")
 }
 
@@ -295,20 +291,17 @@ async fn body_tokens(
     me: InstanceId,
     tx: mpsc::Sender<BodyEvent>,
 ) -> Result<Subscriber<()>> {
-    session
-        .liveliness()
-        .declare_subscriber(keys::body_alive_all(robot))
-        .history(true)
-        .callback(move |sample| {
-            if sample.kind() == SampleKind::Put
-                && let Some((_, other)) = keys::parse_body_alive(sample.key_expr().as_str())
-                && other != me
-            {
-                let _ = tx.try_send(BodyEvent::OtherBody(other));
-            }
-        })
-        .await
-        .map_err(anyhow::Error::from_boxed)
+    let sub = watch_tokens(
+        session,
+        keys::body_alive_all(robot),
+        tx,
+        "body-token",
+        move |key, alive| {
+            let (_, other) = keys::parse_body_alive(key)?;
+            (alive && other != me).then_some(BodyEvent::OtherBody(other))
+        },
+    );
+    sub.await
         .context("declaring the body liveliness subscriber")
 }
 

@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::command::{ModeRequest, MotionMode};
 use crate::geometry::{Pose2, Twist2};
+use serde_json::{Value, json};
 
 /// The body's odometry, taken from one [`crate::RobotStatus`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -61,92 +62,10 @@ pub mod schema_names {
 /// name not in [`schema_names`].
 pub fn json_schema(name: &str) -> Option<serde_json::Value> {
     use schema_names::*;
-    use serde_json::json;
-    let num = |d: &str| json!({"type": "number", "description": d});
-    let int = |d: &str| json!({"type": "integer", "minimum": 0, "description": d});
-    let boolean = |d: &str| json!({"type": "boolean", "description": d});
-    let string = |d: &str| json!({"type": "string", "description": d});
-    let obj = |d: &str| json!({"type": "object", "description": d});
-    let pose = || {
-        json!({"type": "object", "title": POSE2, "properties": {
-        "x": num("x, m"), "y": num("y, m"), "theta": num("heading, rad, counter-clockwise from +x")}})
-    };
-    let twist = || {
-        json!({"type": "object", "title": "newheel.Twist2", "properties": {
-        "vx": num("forward velocity, m/s"), "vy": num("leftward velocity, m/s"),
-        "wz": num("yaw rate, rad/s")}})
-    };
-    let mode = || json!({"type": "string", "description": "motion mode (snake_case)"});
-    let failures = || obj("failure flags: steer_failed, steer_angle (rad), drive_failed");
-    let instance = || int("the wheel process's instance id (16 hex digits in keys)");
     let (desc, props) = match name {
-        ROBOT_STATUS => (
-            "A robot's status (newheel/<robot>/status)",
-            json!({
-                "protocol": int("protocol version"),
-                "robot": string("robot id"),
-                "instance": int("the body agent's instance id (16 hex digits in keys); a new one means the body restarted"),
-                "t": num("body time, s"),
-                "requested_mode": string("the mode the operator asked for"),
-                "mode": mode(),
-                "dof": int("feasible degrees of freedom, 0 to 3"),
-                "icr": {"type": ["object", "null"], "description": "centre of rotation, body frame, m"},
-                "pose": pose(),
-                "twist": twist(),
-                "goal": {"type": ["object", "null"], "description": "go-to goal (x m, y m, theta rad)"},
-                "goal_reached": boolean("the last goal was reached"),
-                "wheels": {"type": "array", "items": {"type": "object", "properties": {
-                    "id": string("wheel id"), "online": boolean("its state stream arrives"),
-                    "mount": obj("mount x, y (m), yaw (rad), body frame"),
-                    "steer_failed": boolean("steering motor failed"),
-                    "drive_failed": boolean("drive motor failed"),
-                    "heading": num("measured heading, body frame, rad"),
-                    "speed": num("measured rim speed, m/s"),
-                    "target_heading": num("commanded heading, body frame, rad"),
-                    "target_speed": num("commanded rim speed, m/s"),
-                    "residual": num("forward-kinematics residual, m/s")}}},
-                "eject_recommended": {"type": "array", "items": {"type": "string"}},
-                "ejected": {"type": "array", "items": {"type": "string"}},
-                "faults": {"type": "array", "items": {"type": "object"}},
-                "refused": {"type": "object", "description": "what the body refused from the network since it started", "properties": {
-                    "states": int("wheel states refused"),
-                    "cmd_vel": int("cmd_vel twists refused"),
-                    "commands": int("commands answered with an error"),
-                    "announcements": int("wheel announcements refused")}}
-            }),
-        ),
-        WHEEL_SETPOINT => (
-            "What the body tells a wheel each tick (newheel/<robot>/wheel/<wheel>/setpoint)",
-            json!({
-                "instance": instance(),
-                "body": int("the sending body agent's instance id (16 hex digits in keys)"),
-                "seq": int("sequence number"),
-                "stamp": num("body time, s"),
-                "heading": num("target heading, body frame, rad"),
-                "speed": num("target rim speed, m/s"),
-                "heading_rate": num("feed-forward steering rate, rad/s"),
-                "accel": num("feed-forward rim acceleration, m/s^2"),
-                "force": num("feed-forward drive force, N"),
-                "lifetime": num("validity from arrival, s (0: the wheel's default)")
-            }),
-        ),
-        WHEEL_STATE => (
-            "What a wheel reports (newheel/<robot>/wheel/<wheel>/state)",
-            json!({
-                "instance": instance(),
-                "seq": int("sequence number"),
-                "stamp": num("wheel time, s"),
-                "heading": num("measured heading, body frame, rad"),
-                "speed": num("measured rim speed, m/s"),
-                "heading_rate": num("measured steering rate, rad/s"),
-                "current": num("drive current, A"),
-                "setpoint_seq": int("seq of the setpoint tracked"),
-                "holding": boolean("the setpoint expired"),
-                "failures": failures(),
-                "info_rev": int("revision of the wheel's info"),
-                "refused": int("setpoints refused since the agent started")
-            }),
-        ),
+        ROBOT_STATUS => robot_status(),
+        WHEEL_SETPOINT => wheel_setpoint(),
+        WHEEL_STATE => wheel_state(),
         POSE2 => return Some(pose()),
         ODOMETRY => (
             "The body's odometry, from its status",
@@ -162,36 +81,163 @@ pub fn json_schema(name: &str) -> Option<serde_json::Value> {
                 "requested": string("the mode the operator asked for")
             }),
         ),
-        FAULT => (
-            "A fault the robot noticed, and what it did",
-            json!({
-                "t": num("body time, s"),
-                "wheel": {"type": ["string", "null"], "description": "wheel id"},
-                "kind": {"type": ["string", "null"], "description": "steer, drive or both"},
-                "message": string("what happened and why"),
-                "detection": {
-                    "type": ["object", "null"],
-                    "description": "for an automatic detection: who found it (by: wheel or body), the evidence (detector, value, threshold, persisted_s) and the action taken (mode_before, mode_after, drag_strategy, eject_recommended, ejected)",
-                    "properties": {
-                        "by": string("wheel or body"),
-                        "evidence": {"type": "object", "properties": {
-                            "detector": string("which detector fired"),
-                            "value": num("the signal when it fired, in the detector's unit"),
-                            "threshold": num("the threshold it crossed"),
-                            "persisted_s": num("how long it stayed past it, s")}},
-                        "action": {"type": "object", "properties": {
-                            "mode_before": mode(),
-                            "mode_after": mode(),
-                            "drag_strategy": boolean("a dragged wheel's load is shared"),
-                            "eject_recommended": boolean("ejection recommended"),
-                            "ejected": boolean("the wheel was ejected")}}
-                    }
-                }
-            }),
-        ),
+        FAULT => fault(),
         _ => return None,
     };
     Some(json!({"title": name, "description": desc, "type": "object", "properties": props}))
+}
+
+fn num(d: &str) -> Value {
+    json!({"type": "number", "description": d})
+}
+
+fn int(d: &str) -> Value {
+    json!({"type": "integer", "minimum": 0, "description": d})
+}
+
+fn boolean(d: &str) -> Value {
+    json!({"type": "boolean", "description": d})
+}
+
+fn string(d: &str) -> Value {
+    json!({"type": "string", "description": d})
+}
+
+fn obj(d: &str) -> Value {
+    json!({"type": "object", "description": d})
+}
+
+fn pose() -> Value {
+    json!({"type": "object", "title": schema_names::POSE2, "properties": {
+    "x": num("x, m"), "y": num("y, m"), "theta": num("heading, rad, counter-clockwise from +x")}})
+}
+
+fn twist() -> Value {
+    json!({"type": "object", "title": "newheel.Twist2", "properties": {
+    "vx": num("forward velocity, m/s"), "vy": num("leftward velocity, m/s"),
+    "wz": num("yaw rate, rad/s")}})
+}
+
+fn mode() -> Value {
+    json!({"type": "string", "description": "motion mode (snake_case)"})
+}
+
+fn failures() -> Value {
+    obj("failure flags: steer_failed, steer_angle (rad), drive_failed")
+}
+
+fn instance() -> Value {
+    int("the wheel process's instance id (16 hex digits in keys)")
+}
+
+/// The description and properties of `robot status`.
+fn robot_status() -> (&'static str, Value) {
+    (
+        "A robot's status (newheel/<robot>/status)",
+        json!({
+            "protocol": int("protocol version"),
+            "robot": string("robot id"),
+            "instance": int("the body agent's instance id (16 hex digits in keys); a new one means the body restarted"),
+            "t": num("body time, s"),
+            "requested_mode": string("the mode the operator asked for"),
+            "mode": mode(),
+            "dof": int("feasible degrees of freedom, 0 to 3"),
+            "icr": {"type": ["object", "null"], "description": "centre of rotation, body frame, m"},
+            "pose": pose(),
+            "twist": twist(),
+            "goal": {"type": ["object", "null"], "description": "go-to goal (x m, y m, theta rad)"},
+            "goal_reached": boolean("the last goal was reached"),
+            "wheels": {"type": "array", "items": {"type": "object", "properties": {
+                "id": string("wheel id"), "online": boolean("its state stream arrives"),
+                "mount": obj("mount x, y (m), yaw (rad), body frame"),
+                "steer_failed": boolean("steering motor failed"),
+                "drive_failed": boolean("drive motor failed"),
+                "heading": num("measured heading, body frame, rad"),
+                "speed": num("measured rim speed, m/s"),
+                "target_heading": num("commanded heading, body frame, rad"),
+                "target_speed": num("commanded rim speed, m/s"),
+                "residual": num("forward-kinematics residual, m/s")}}},
+            "eject_recommended": {"type": "array", "items": {"type": "string"}},
+            "ejected": {"type": "array", "items": {"type": "string"}},
+            "faults": {"type": "array", "items": {"type": "object"}},
+            "refused": {"type": "object", "description": "what the body refused from the network since it started", "properties": {
+                "states": int("wheel states refused"),
+                "cmd_vel": int("cmd_vel twists refused"),
+                "commands": int("commands answered with an error"),
+                "announcements": int("wheel announcements refused")}}
+        }),
+    )
+}
+
+/// The description and properties of `wheel setpoint`.
+fn wheel_setpoint() -> (&'static str, Value) {
+    (
+        "What the body tells a wheel each tick (newheel/<robot>/wheel/<wheel>/setpoint)",
+        json!({
+            "instance": instance(),
+            "body": int("the sending body agent's instance id (16 hex digits in keys)"),
+            "seq": int("sequence number"),
+            "stamp": num("body time, s"),
+            "heading": num("target heading, body frame, rad"),
+            "speed": num("target rim speed, m/s"),
+            "heading_rate": num("feed-forward steering rate, rad/s"),
+            "accel": num("feed-forward rim acceleration, m/s^2"),
+            "force": num("feed-forward drive force, N"),
+            "lifetime": num("validity from arrival, s (0: the wheel's default)")
+        }),
+    )
+}
+
+/// The description and properties of `wheel state`.
+fn wheel_state() -> (&'static str, Value) {
+    (
+        "What a wheel reports (newheel/<robot>/wheel/<wheel>/state)",
+        json!({
+            "instance": instance(),
+            "seq": int("sequence number"),
+            "stamp": num("wheel time, s"),
+            "heading": num("measured heading, body frame, rad"),
+            "speed": num("measured rim speed, m/s"),
+            "heading_rate": num("measured steering rate, rad/s"),
+            "current": num("drive current, A"),
+            "setpoint_seq": int("seq of the setpoint tracked"),
+            "holding": boolean("the setpoint expired"),
+            "failures": failures(),
+            "info_rev": int("revision of the wheel's info"),
+            "refused": int("setpoints refused since the agent started")
+        }),
+    )
+}
+
+/// The description and properties of `fault`.
+fn fault() -> (&'static str, Value) {
+    (
+        "A fault the robot noticed, and what it did",
+        json!({
+            "t": num("body time, s"),
+            "wheel": {"type": ["string", "null"], "description": "wheel id"},
+            "kind": {"type": ["string", "null"], "description": "steer, drive or both"},
+            "message": string("what happened and why"),
+            "detection": {
+                "type": ["object", "null"],
+                "description": "for an automatic detection: who found it (by: wheel or body), the evidence (detector, value, threshold, persisted_s) and the action taken (mode_before, mode_after, drag_strategy, eject_recommended, ejected)",
+                "properties": {
+                    "by": string("wheel or body"),
+                    "evidence": {"type": "object", "properties": {
+                        "detector": string("which detector fired"),
+                        "value": num("the signal when it fired, in the detector's unit"),
+                        "threshold": num("the threshold it crossed"),
+                        "persisted_s": num("how long it stayed past it, s")}},
+                    "action": {"type": "object", "properties": {
+                        "mode_before": mode(),
+                        "mode_after": mode(),
+                        "drag_strategy": boolean("a dragged wheel's load is shared"),
+                        "eject_recommended": boolean("ejection recommended"),
+                        "ejected": boolean("the wheel was ejected")}}
+                }
+            }
+        }),
+    )
 }
 
 #[cfg(test)]

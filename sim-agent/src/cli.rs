@@ -188,24 +188,6 @@ pub fn parse_fail(s: &str) -> Result<FailureEvent, String> {
 fn table(r: &RunResult) -> String {
     use std::fmt::Write as _;
     let mut o = String::new();
-    let row = |o: &mut String, name: &str, p: &crate::result::PhaseResult| {
-        let _ = writeln!(
-            o,
-            "{:<26} {:>7} {:>8.1} {:>9.3} {:>9.3} {:>9.2} {:>9.1}  {}",
-            name,
-            if p.reached { "yes" } else { "no" },
-            p.time_s,
-            p.pose_error.position_m,
-            p.pose_error.heading_rad,
-            p.path_length_m,
-            p.energy_j,
-            p.modes
-                .iter()
-                .map(|m| m.as_str())
-                .collect::<Vec<_>>()
-                .join(" → ")
-        );
-    };
     let _ = writeln!(o, "scenario {}", r.scenario);
     let _ = writeln!(
         o,
@@ -227,9 +209,9 @@ fn table(r: &RunResult) -> String {
         detections: r.detections.clone(),
     };
     for p in r.phases.iter().flatten() {
-        row(&mut o, &p.name, p);
+        phase_row(&mut o, &p.name, p);
     }
-    row(&mut o, "whole run", &whole);
+    phase_row(&mut o, "whole run", &whole);
     let _ = writeln!(
         o,
         "\n{:<12} {:>14} {:>14}",
@@ -257,29 +239,57 @@ fn table(r: &RunResult) -> String {
     if !r.ejected.is_empty() {
         let _ = writeln!(o, "ejected: {}", r.ejected.join(", "));
     }
-    if !r.detections.is_empty() {
+    detection_table(&mut o, r);
+    o
+}
+
+/// One row of the phase table.
+fn phase_row(o: &mut String, name: &str, p: &crate::result::PhaseResult) {
+    use std::fmt::Write as _;
+    let _ = writeln!(
+        o,
+        "{:<26} {:>7} {:>8.1} {:>9.3} {:>9.3} {:>9.2} {:>9.1}  {}",
+        name,
+        if p.reached { "yes" } else { "no" },
+        p.time_s,
+        p.pose_error.position_m,
+        p.pose_error.heading_rad,
+        p.path_length_m,
+        p.energy_j,
+        p.modes
+            .iter()
+            .map(|m| m.as_str())
+            .collect::<Vec<_>>()
+            .join(" → ")
+    );
+}
+
+/// The detections, one row each (nothing when there were none).
+fn detection_table(o: &mut String, r: &RunResult) {
+    use std::fmt::Write as _;
+    if r.detections.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        o,
+        "\n{:<8} {:<6} {:>8} {:>10} {:<5} {:<17} {:>9}  action",
+        "wheel", "kind", "t s", "after s", "by", "detector", "value"
+    );
+    for d in &r.detections {
         let _ = writeln!(
             o,
-            "\n{:<8} {:<6} {:>8} {:>10} {:<5} {:<17} {:>9}  action",
-            "wheel", "kind", "t s", "after s", "by", "detector", "value"
+            "{:<8} {:<6} {:>8.3} {:>10} {:<5} {:<17} {:>9.3}  {}",
+            d.wheel,
+            d.kind.as_str(),
+            d.t_s,
+            d.latency_s
+                .map_or_else(|| "-".to_owned(), |l| format!("{l:.3}")),
+            d.by.as_str(),
+            d.detector.as_str(),
+            d.value,
+            d.action
         );
-        for d in &r.detections {
-            let _ = writeln!(
-                o,
-                "{:<8} {:<6} {:>8.3} {:>10} {:<5} {:<17} {:>9.3}  {}",
-                d.wheel,
-                d.kind.as_str(),
-                d.t_s,
-                d.latency_s
-                    .map_or_else(|| "-".to_owned(), |l| format!("{l:.3}")),
-                d.by.as_str(),
-                d.detector.as_str(),
-                d.value,
-                d.action
-            );
-        }
     }
-    o
 }
 
 fn distributed(

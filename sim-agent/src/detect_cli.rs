@@ -8,6 +8,7 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
+use newheel_core::model::RobotModel;
 use newheel_net::out::emit;
 use newheel_net::parse::parse_triple;
 use newheel_schemas::{FailureKind, Pose2, WheelId};
@@ -101,6 +102,22 @@ fn healthy_row(h: &HealthyRun) -> String {
     )
 }
 
+/// The wheel to fail: `--wheel`, else the robot's first.
+fn chosen_wheel(model: &RobotModel, wheel: Option<&WheelId>) -> Result<WheelId> {
+    match wheel {
+        Some(w) => {
+            if model.index_of(w).is_none() {
+                bail!("robot {} has no wheel {w}", model.id());
+            }
+            Ok(w.clone())
+        }
+        None => match model.wheels().first() {
+            Some(w) => Ok(w.id.clone()),
+            None => bail!("robot {} has no wheels", model.id()),
+        },
+    }
+}
+
 /// Runs `sim-agent detection`. Exits 1 if any goal is missed.
 pub fn detection(args: &DetectionArgs) -> Result<ExitCode> {
     if !(args.at.is_finite() && args.at >= 0.0) {
@@ -118,18 +135,7 @@ pub fn detection(args: &DetectionArgs) -> Result<ExitCode> {
         .unwrap_or_else(|| scenario_dir().join("../robots/square4.toml"));
     let model =
         crate::result::load_robot(&path).with_context(|| format!("loading {}", path.display()))?;
-    let wheel = match &args.wheel {
-        Some(w) => {
-            if model.index_of(w).is_none() {
-                bail!("robot {} has no wheel {w}", model.id());
-            }
-            w.clone()
-        }
-        None => match model.wheels().first() {
-            Some(w) => w.id.clone(),
-            None => bail!("robot {} has no wheels", model.id()),
-        },
-    };
+    let wheel = chosen_wheel(&model, args.wheel.as_ref())?;
     let goal = Pose2 {
         x: args.goal[0],
         y: args.goal[1],
@@ -140,8 +146,6 @@ pub fn detection(args: &DetectionArgs) -> Result<ExitCode> {
     } else {
         args.terrain.clone()
     };
-    let tty = std::io::stderr().is_terminal();
-    let mut all_met = true;
     let mut table = String::new();
     if !args.json {
         let _ = writeln!(
@@ -159,6 +163,7 @@ pub fn detection(args: &DetectionArgs) -> Result<ExitCode> {
             "terrain", "fails", "detect", "found", "after s", "by", "false", "reached", "met"
         );
     }
+    let mut all_met = true;
     for &preset in &presets {
         for kind in [FailureKind::Steer, FailureKind::Drive, FailureKind::Both] {
             for &d in &args.detectors {
@@ -175,53 +180,7 @@ pub fn detection(args: &DetectionArgs) -> Result<ExitCode> {
         }
     }
     if args.healthy_minutes > 0.0 {
-        if !args.json {
-            let _ = writeln!(
-                table,
-                "\nhealthy random driving with sensor noise (any detection is a false alarm)\n{:<9} {:>9} {:>8} {:>9} {:>11} {:>7}",
-                "terrain", "slope rad", "sim min", "commands", "distance m", "alarms"
-            );
-        }
-        let mut slopes = vec![0.0];
-        if args.slope != 0.0 {
-            slopes.push(args.slope);
-        }
-        for (i, &preset) in presets.iter().enumerate() {
-            for (j, &slope) in slopes.iter().enumerate() {
-                let seed = 1 + (i * slopes.len() + j) as u64;
-                let mut progress = |m: f64| {
-                    if tty {
-                        eprint!(
-                            "\rhealthy {} (slope {slope}): {m:.0}/{:.0} sim min   ",
-                            preset.as_str(),
-                            args.healthy_minutes
-                        );
-                    }
-                };
-                let h = healthy_run(
-                    &model,
-                    preset,
-                    slope,
-                    args.healthy_minutes,
-                    seed,
-                    &mut progress,
-                );
-                if tty {
-                    eprintln!();
-                }
-                all_met &= h.false_alarms.is_empty();
-                if args.json {
-                    let mut v = serde_json::to_value(&h).context("encoding a run")?;
-                    v["bench"] = "detection_healthy".into();
-                    emit(&v.to_string())?;
-                } else {
-                    let _ = writeln!(table, "{}", healthy_row(&h));
-                    for a in &h.false_alarms {
-                        let _ = writeln!(table, "    {a}");
-                    }
-                }
-            }
-        }
+        all_met &= healthy_runs(args, &model, &presets, &mut table)?;
     }
     if !args.json {
         emit(table.trim_end())?;
@@ -231,4 +190,64 @@ pub fn detection(args: &DetectionArgs) -> Result<ExitCode> {
     } else {
         ExitCode::from(1)
     })
+}
+
+/// The healthy random drives, one per terrain and slope, with progress on
+/// a terminal; `true` when none raised a false alarm.
+fn healthy_runs(
+    args: &DetectionArgs,
+    model: &RobotModel,
+    presets: &[Preset],
+    table: &mut String,
+) -> Result<bool> {
+    let tty = std::io::stderr().is_terminal();
+    if !args.json {
+        let _ = writeln!(
+            table,
+            "\nhealthy random driving with sensor noise (any detection is a false alarm)\n{:<9} {:>9} {:>8} {:>9} {:>11} {:>7}",
+            "terrain", "slope rad", "sim min", "commands", "distance m", "alarms"
+        );
+    }
+    let mut slopes = vec![0.0];
+    if args.slope != 0.0 {
+        slopes.push(args.slope);
+    }
+    let mut none = true;
+    for (i, &preset) in presets.iter().enumerate() {
+        for (j, &slope) in slopes.iter().enumerate() {
+            let seed = 1 + (i * slopes.len() + j) as u64;
+            let mut progress = |m: f64| {
+                if tty {
+                    eprint!(
+                        "\rhealthy {} (slope {slope}): {m:.0}/{:.0} sim min   ",
+                        preset.as_str(),
+                        args.healthy_minutes
+                    );
+                }
+            };
+            let h = healthy_run(
+                model,
+                preset,
+                slope,
+                args.healthy_minutes,
+                seed,
+                &mut progress,
+            );
+            if tty {
+                eprintln!();
+            }
+            none &= h.false_alarms.is_empty();
+            if args.json {
+                let mut v = serde_json::to_value(&h).context("encoding a run")?;
+                v["bench"] = "detection_healthy".into();
+                emit(&v.to_string())?;
+            } else {
+                let _ = writeln!(table, "{}", healthy_row(&h));
+                for a in &h.false_alarms {
+                    let _ = writeln!(table, "    {a}");
+                }
+            }
+        }
+    }
+    Ok(none)
 }

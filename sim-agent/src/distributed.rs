@@ -9,6 +9,7 @@ use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
 use newheel_body_agent::{BodyAgentConfig, BodyConfig};
+use newheel_core::model::RobotModel;
 use newheel_formats::record::Recorder;
 use newheel_net::record::{LiveOptions, record_live};
 use newheel_net::{Mode, ZenohArgs, decode_sample, open_listening, open_session, random_instance};
@@ -20,6 +21,7 @@ use zenoh::Session;
 
 use crate::driver::{Note, run_phases};
 use crate::physics::Robot;
+use crate::result::PhaseResult;
 use crate::result::RunResult;
 use crate::scenario::Scenario;
 use crate::server::{self, SharedWorld, World};
@@ -77,16 +79,6 @@ pub async fn run_distributed(scenario: &Scenario, opts: &Options) -> Result<(Run
         );
     }
     let (stop, stop_rx) = watch::channel(false);
-    let mut agents = Agents {
-        stop,
-        tasks: Vec::new(),
-        sessions: Vec::new(),
-    };
-    // Peers listen too (gossip meshes them), with the admin space off.
-    let peer_args = ZenohArgs {
-        admin_space: false,
-        ..ZenohArgs::loopback_test(true, vec![endpoint.clone()])
-    };
     let recording = match &opts.record {
         Some(path) => {
             let rec = Recorder::create(path, robot_id.clone())
@@ -98,98 +90,18 @@ pub async fn run_distributed(scenario: &Scenario, opts: &Options) -> Result<(Run
         }
         None => None,
     };
-    {
-        let w = world.clone();
-        let s = hub.clone();
-        let rx = stop_rx.clone();
-        agents.tasks.push(tokio::spawn(async move {
-            server::serve(w, s, 1e-3, stopped(rx)).await
-        }));
-    }
-    {
-        let mut core = BodyConfig::new(robot_id.clone());
-        core.body = model.body().clone();
-        core.terrain = scenario.terrain.at(start.x, start.y);
-        core.auto_eject = scenario.auto_eject;
-        if !scenario.detectors.body() {
-            core.detection = None;
-        }
-        let cfg = BodyAgentConfig::new(core, random_instance());
-        let s = open_session(&peer_args).await?;
-        agents.sessions.push(s.clone());
-        let rx = stop_rx.clone();
-        agents.tasks.push(tokio::spawn(async move {
-            newheel_body_agent::run(cfg, s, stopped(rx)).await
-        }));
-    }
-    for w in model.wheels() {
-        let mut core = WheelCoreConfig::new(w.id.clone(), random_instance(), w.limits);
-        if !scenario.detectors.wheel() {
-            core.detection = None;
-        }
-        let cfg = WheelAgentConfig {
-            core,
-            hardware: HardwareKind::Sim,
-            coupling: None,
-        };
-        let s = open_session(&peer_args).await?;
-        agents.sessions.push(s.clone());
-        let rx = stop_rx.clone();
-        agents.tasks.push(tokio::spawn(async move {
-            newheel_wheel_agent::run(cfg, s, stopped(rx)).await
-        }));
-    }
-    // Latest status, from the 10 Hz publication.
-    let status: Arc<Mutex<Option<RobotStatus>>> = Arc::default();
-    let sink = status.clone();
-    let _status_sub = hub
-        .declare_subscriber(keys::status(&robot_id))
-        .callback(move |s| {
-            if let Ok(st) = decode_sample::<RobotStatus>(&s)
-                && let Ok(mut g) = sink.lock()
-            {
-                *g = Some(st);
-            }
-        })
-        .await
-        .map_err(anyhow::Error::from_boxed)?;
-    let latest =
-        |status: &Arc<Mutex<Option<RobotStatus>>>| status.lock().ok().and_then(|g| g.clone());
-    // Wait for every wheel to be discovered.
-    let n = model.len();
-    let t0 = tokio::time::Instant::now();
-    loop {
-        if latest(&status).is_some_and(|s| s.wheels.iter().filter(|w| w.online).count() == n) {
-            break;
-        }
-        if t0.elapsed() > Duration::from_secs(20) {
-            bail!("the body did not discover all {n} wheels within 20 s");
-        }
-        tokio::time::sleep(Duration::from_millis(20)).await;
-    }
-    if opts.narrate {
-        eprintln!("robot {robot_id}: {n} wheels discovered");
-    }
-    let ids: Vec<String> = model.wheels().iter().map(|w| w.id.to_string()).collect();
-    let mut zworld = ZenohWorld::new(
-        tokio::runtime::Handle::current(),
-        hub.clone(),
-        robot_id.clone(),
-        world.clone(),
-        status.clone(),
-    );
-    let mut trace = Trace::for_model(&scenario.name, &model);
-    let (scenario_owned, narrate) = (scenario.clone(), opts.narrate);
-    let driven = tokio::task::spawn_blocking(move || {
-        let results = run_phases(&mut zworld, &scenario_owned, &mut trace, &mut |t, n| {
-            if narrate {
-                tell(t, &n);
-            }
-        });
-        results.map(|r| (r, trace))
-    })
-    .await
-    .context("the scenario driver")?;
+    let mut agents = Agents {
+        stop,
+        tasks: Vec::new(),
+        sessions: Vec::new(),
+    };
+    let started = agents
+        .start(scenario, &model, &world, &hub, &endpoint, &stop_rx)
+        .await;
+    let driven = match started {
+        Ok(()) => drive(scenario, opts, &model, &world, &hub).await,
+        Err(e) => Err(e),
+    };
     let _ = agents.stop.send(true);
     if let (Some(task), Some(path)) = (recording, &opts.record) {
         let stats = task
@@ -205,18 +117,144 @@ pub async fn run_distributed(scenario: &Scenario, opts: &Options) -> Result<(Run
             );
         }
     }
-    for t in agents.tasks.drain(..) {
-        let _ = tokio::time::timeout(Duration::from_secs(5), t).await;
-    }
-    for s in agents.sessions.drain(..) {
-        let _ = s.close().await;
-    }
+    agents.shut_down().await;
     let _ = hub.close().await;
     let (results, trace) = driven?;
+    let ids: Vec<String> = model.wheels().iter().map(|w| w.id.to_string()).collect();
     Ok((
         crate::result::combine(&scenario.name, &ids, results)?,
         trace,
     ))
+}
+
+/// How long the body may take to discover every wheel.
+const DISCOVERY_TIMEOUT: Duration = Duration::from_secs(20);
+
+/// Waits until the body sees every wheel, then runs the scenario's phases
+/// on a blocking thread against the Zenoh world.
+async fn drive(
+    scenario: &Scenario,
+    opts: &Options,
+    model: &RobotModel,
+    world: &SharedWorld,
+    hub: &Session,
+) -> Result<(Vec<PhaseResult>, Trace)> {
+    let robot_id = model.id().clone();
+    // Latest status, from the 10 Hz publication.
+    let (sink, mut status) = watch::channel::<Option<RobotStatus>>(None);
+    let _status_sub = hub
+        .declare_subscriber(keys::status(&robot_id))
+        .callback(move |s| {
+            if let Ok(st) = decode_sample::<RobotStatus>(&s) {
+                sink.send_replace(Some(st));
+            }
+        })
+        .await
+        .map_err(anyhow::Error::from_boxed)?;
+    let n = model.len();
+    let all_online = |s: &Option<RobotStatus>| {
+        s.as_ref()
+            .is_some_and(|s| s.wheels.iter().filter(|w| w.online).count() == n)
+    };
+    match tokio::time::timeout(DISCOVERY_TIMEOUT, status.wait_for(all_online)).await {
+        Ok(Ok(_)) => {}
+        Ok(Err(_)) | Err(_) => bail!(
+            "the body did not discover all {n} wheels within {} s",
+            DISCOVERY_TIMEOUT.as_secs()
+        ),
+    }
+    if opts.narrate {
+        eprintln!("robot {robot_id}: {n} wheels discovered");
+    }
+    let mut zworld = ZenohWorld::new(
+        tokio::runtime::Handle::current(),
+        hub.clone(),
+        robot_id,
+        world.clone(),
+        status,
+    );
+    let mut trace = Trace::for_model(&scenario.name, model);
+    let (scenario_owned, narrate) = (scenario.clone(), opts.narrate);
+    tokio::task::spawn_blocking(move || {
+        let results = run_phases(&mut zworld, &scenario_owned, &mut trace, &mut |t, n| {
+            if narrate {
+                tell(t, &n);
+            }
+        });
+        results.map(|r| (r, trace))
+    })
+    .await
+    .context("the scenario driver")?
+    .map_err(anyhow::Error::from)
+}
+
+impl Agents {
+    /// Starts the simulator's server, the body agent and one wheel agent
+    /// per module, each wheel and the body on a session of its own that
+    /// connects to `endpoint`.
+    async fn start(
+        &mut self,
+        scenario: &Scenario,
+        model: &RobotModel,
+        world: &SharedWorld,
+        hub: &Session,
+        endpoint: &str,
+        stop_rx: &watch::Receiver<bool>,
+    ) -> Result<()> {
+        let (w, s, rx) = (world.clone(), hub.clone(), stop_rx.clone());
+        self.tasks.push(tokio::spawn(async move {
+            server::serve(w, s, 1e-3, stopped(rx)).await
+        }));
+        // Peers listen too (gossip meshes them), with the admin space off.
+        let peer_args = ZenohArgs {
+            admin_space: false,
+            ..ZenohArgs::loopback_test(true, vec![endpoint.to_owned()])
+        };
+        let start = scenario.start_pose();
+        let mut core = BodyConfig::new(model.id().clone());
+        core.body = model.body().clone();
+        core.terrain = scenario.terrain.at(start.x, start.y);
+        core.auto_eject = scenario.auto_eject;
+        if !scenario.detectors.body() {
+            core.detection = None;
+        }
+        let cfg = BodyAgentConfig::new(core, random_instance());
+        let s = open_session(&peer_args).await?;
+        self.sessions.push(s.clone());
+        let rx = stop_rx.clone();
+        self.tasks.push(tokio::spawn(async move {
+            newheel_body_agent::run(cfg, s, stopped(rx)).await
+        }));
+        for w in model.wheels() {
+            let mut core = WheelCoreConfig::new(w.id.clone(), random_instance(), w.limits);
+            if !scenario.detectors.wheel() {
+                core.detection = None;
+            }
+            let cfg = WheelAgentConfig {
+                core,
+                hardware: HardwareKind::Sim,
+                coupling: None,
+            };
+            let s = open_session(&peer_args).await?;
+            self.sessions.push(s.clone());
+            let rx = stop_rx.clone();
+            self.tasks.push(tokio::spawn(async move {
+                newheel_wheel_agent::run(cfg, s, stopped(rx)).await
+            }));
+        }
+        Ok(())
+    }
+
+    /// Waits (up to 5 s each) for the stopped agents, then closes their
+    /// sessions.
+    async fn shut_down(&mut self) {
+        for t in self.tasks.drain(..) {
+            let _ = tokio::time::timeout(Duration::from_secs(5), t).await;
+        }
+        for s in self.sessions.drain(..) {
+            let _ = s.close().await;
+        }
+    }
 }
 
 /// Narrates a run as it goes, on stderr (`t`: time into the phase, s).

@@ -93,6 +93,11 @@ pub struct PhaseResult {
 }
 
 /// A whole run.
+///
+/// Its measured fields repeat [`PhaseResult`]'s on purpose: both are the
+/// flat JSON that `sim-agent run --json` prints and `newheel-bench` and
+/// BENCHMARKS.md read, and the run's figures are totals (time, path, energy
+/// over every phase), not one phase's.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RunResult {
     /// Scenario name.

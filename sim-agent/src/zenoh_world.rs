@@ -7,11 +7,11 @@
 //! The driver is synchronous; this world runs on a blocking thread and
 //! waits for the network with the runtime's handle.
 
-use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use newheel_net::query::{Outcome, send_command};
 use newheel_schemas::{Command, CommandReply, Pose2, RobotId, RobotStatus, WheelId};
+use tokio::sync::watch;
 use zenoh::Session;
 
 use crate::driver::{BodyView, Detected, World};
@@ -30,7 +30,7 @@ pub struct ZenohWorld {
     robot: RobotId,
     world: SharedWorld,
     /// The body's latest published status.
-    status: Arc<Mutex<Option<RobotStatus>>>,
+    status: watch::Receiver<Option<RobotStatus>>,
     started: Instant,
     /// Every detection seen in a status, timed on this world's clock.
     detections: Vec<Detected>,
@@ -44,7 +44,7 @@ impl ZenohWorld {
         session: Session,
         robot: RobotId,
         world: SharedWorld,
-        status: Arc<Mutex<Option<RobotStatus>>>,
+        status: watch::Receiver<Option<RobotStatus>>,
     ) -> Self {
         ZenohWorld {
             handle,
@@ -58,7 +58,7 @@ impl ZenohWorld {
     }
 
     fn latest(&self) -> Option<RobotStatus> {
-        self.status.lock().ok().and_then(|g| g.clone())
+        self.status.borrow().clone()
     }
 
     /// Takes the detections of the latest status that are new. A fault is

@@ -177,3 +177,23 @@ fn python_reader_agrees(bytes: &[u8], rec: &Recording) {
         assert_eq!(t["count"], c.count, "{}", c.topic);
     }
 }
+
+/// Determinism: the fast mode is stamped with simulation time and seeds its
+/// noise, so the same scenario records the same file, byte for byte. A
+/// scenario with a silent failure, its detection and a mode change
+/// exercises every recorded channel.
+#[test]
+fn the_same_fast_scenario_records_the_same_bytes_twice() {
+    let (first, a) = record("silent-drive-4");
+    let (second, b) = record("silent-drive-4");
+    assert_eq!(first.final_pose, second.final_pose);
+    assert_eq!(a.len(), b.len(), "the recordings differ in length");
+    if let Some(at) = a.iter().zip(&b).position(|(x, y)| x != y) {
+        panic!("the recordings differ from byte {at} of {}", a.len());
+    }
+    let rec = Recording::read(&a).unwrap();
+    assert!(
+        rec.count("newheel/r1/events/fault") > 0 && rec.count("newheel/r1/events/mode") > 1,
+        "the scenario must exercise the fault and mode channels"
+    );
+}

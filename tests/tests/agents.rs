@@ -5,15 +5,15 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use newheel_schemas::{
     Command, CommandReply, Coupling, DriveCommand, ErrorCode, GotoCommand, Mount, RobotId, WheelId,
     WheelState, WireFormat, keys,
 };
 use newheel_tests::net::{
-    Hub, STEP, command, online, put_coupling, send_raw, spawn_body, spawn_body_process,
-    spawn_wheel, spawn_wheel_process, wait_status, within,
+    Hub, command, online, put_coupling, send_raw, spawn_body, spawn_body_process, spawn_wheel,
+    spawn_wheel_process, wait_status, within,
 };
 
 const SQUARE: [(f64, f64, f64); 4] = [
@@ -285,7 +285,12 @@ async fn plain_zenoh_session_commands_in_json_and_postcard() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn wheels_stop_within_the_setpoint_lifetime_when_the_body_vanishes() {
+/// Every wheel holds (drive stopping, steering held) and then stands when
+/// its body is killed. That it does so within its setpoint lifetime is
+/// the controller's unit test (`expired_setpoint_stops_drive_and_holds_
+/// steering`, with time injected); how soon on a real machine is
+/// `newheel-bench failsafe`'s figure.
+async fn wheels_stop_when_the_body_vanishes() {
     let hub = Hub::start().await;
     let s = &hub.session;
     let mut body = spawn_body_process(&hub, "rv", &[]);
@@ -306,12 +311,7 @@ async fn wheels_stop_within_the_setpoint_lifetime_when_the_body_vanishes() {
     .await
     .unwrap();
     let _ = body.0.kill();
-    let killed = Instant::now();
     let _ = body.0.wait();
-    // Every wheel reports holding (drive stopping, steering held) within
-    // the 250 ms lifetime plus a state period and scheduling slack, and
-    // is stopped after the ramp-down at its acceleration limit.
-    let mut holding_at = std::collections::HashMap::new();
     let mut stopped = std::collections::HashSet::new();
     while stopped.len() < 4 {
         let sample = within("wheel states after the body died", states.recv_async())
@@ -325,26 +325,16 @@ async fn wheels_stop_within_the_setpoint_lifetime_when_the_body_vanishes() {
             .unwrap()
             .to_owned();
         let st: WheelState = newheel_net::decode_sample(&sample).unwrap();
-        if st.holding {
-            holding_at.entry(id.clone()).or_insert(killed.elapsed());
-        }
         if st.holding && st.speed.abs() < 1e-2 {
             stopped.insert(id);
         }
-        assert!(killed.elapsed() < STEP);
     }
-    for (id, t) in &holding_at {
-        assert!(
-            *t < Duration::from_millis(250 + 150),
-            "{id} held only after {t:?}"
-        );
+    // Stopped for good: the next states all stand still.
+    for _ in 0..8 {
+        let sample = within("wheel states", states.recv_async()).await.unwrap();
+        let st: WheelState = newheel_net::decode_sample(&sample).unwrap();
+        assert!(st.holding && st.speed.abs() < 1e-2, "{st:?}");
     }
-    // 0.4 m/s at 2 m/s² stops in 0.2 s after the lifetime.
-    assert!(
-        killed.elapsed() < Duration::from_millis(250 + 200 + 400),
-        "stopped after {:?}",
-        killed.elapsed()
-    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

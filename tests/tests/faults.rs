@@ -17,7 +17,8 @@ use std::process::{Command as Process, Stdio};
 use std::time::{Duration, Instant};
 
 use newheel_net::{Mode, ZenohArgs, open_session};
-use newheel_schemas::{Command, GotoCommand, WheelLimits, WireFormat};
+use newheel_schemas::{Command, GotoCommand, WireFormat};
+use newheel_tests::bench::failsafe::body_failover;
 use newheel_tests::net::{Hub, STEP, command, online, status, within};
 use newheel_tests::procs::{
     acked, all_wheels, body, drain, drive, is_online, next_state, next_status, peer_flags, signal,
@@ -26,13 +27,6 @@ use newheel_tests::procs::{
 use newheel_tests::{ChildGuard, bin};
 use newheel_wheel_agent::core::DEFAULT_STATE_PERIOD;
 use zenoh::Session;
-
-/// The body's setpoint lifetime (its default, `--setpoint-lifetime`), s.
-const SETPOINT_LIFETIME: f64 = 0.25;
-
-/// Slack for scheduling on a loaded 2-core machine (the agents, the test
-/// and often a build share the cores), s.
-const LOAD_MARGIN: f64 = 0.15;
 
 fn ms(d: Duration) -> f64 {
     d.as_secs_f64() * 1e3
@@ -91,92 +85,22 @@ async fn killed_wheel_agent_body_reconfigures_and_reaches_the_goal() {
     drop(w4);
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 /// Also the regression test for "restarted body ignored as stale": the
 /// wheels dropped a restarted body's setpoints (its sequence and clock start
 /// from zero again) for as long as the dead body had run; the first body
-/// therefore runs well over the 1 s budget before it is killed.
+/// therefore runs well over a second before it is killed. How long the
+/// stop and the take-over took is `newheel-bench failsafe`'s figure.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn killed_body_agent_wheels_stop_and_a_restarted_body_is_not_ignored_as_stale() {
-    const R: &str = "fk2";
-    const SPEED: f64 = 0.3;
     let hub = Hub::start().await;
-    let s = &hub.session;
-    let statuses = status_sub(s, R).await;
-    let states = state_sub(s, R).await;
-    let flags = peer_flags(&hub);
-    let _wheels = square(R, &flags);
-    let first = body(R, &flags);
-    next_status(&statuses, "4 wheels online", |st| online(st).len() == 4).await;
-    assert!(acked(
-        &command(s, R, &drive(SPEED), WireFormat::Postcard).await
-    ));
-    all_wheels(&states, "driving at speed", |st| {
-        !st.holding && st.speed > 0.9 * SPEED
-    })
-    .await;
-    // The first body's clock (and sequence) well past the 1 s budget.
-    next_status(&statuses, "the first body up for 2 s", |st| st.t > 2.0).await;
-
-    // kill -9: no goodbye, the setpoints just stop coming.
-    drain(&states);
-    let t0 = Instant::now();
-    signal(first.pid(), "-KILL");
-    let stopped = all_wheels(&states, "holding at a standstill", |st| {
-        st.holding && st.speed.abs() < 0.01
-    })
-    .await;
-    let stop = (stopped - t0).as_secs_f64();
-    // Bound, as in wheel-agent's `expired_setpoint_stops_drive_and_holds_
-    // steering`: the last setpoint was sent before the kill, so it expires
-    // within the lifetime; then the drive ramps down at the acceleration
-    // limit (SPEED / max_accel), plus three time constants of the ideal
-    // actuator (3 × 0.05 s) to fall under 1 cm/s, plus one state period for
-    // the state that shows it, plus the load margin.
-    let limits = WheelLimits::default();
-    let bound = SETPOINT_LIFETIME
-        + SPEED / limits.max_accel
-        + 3.0 * 0.05
-        + DEFAULT_STATE_PERIOD
-        + LOAD_MARGIN;
+    let f = body_failover(&hub, "fk2").await.unwrap();
     eprintln!(
-        "faults: body kill -9 -> all 4 wheels holding at < 1 cm/s in {:.1} ms (bound {:.0} ms)",
-        stop * 1e3,
-        bound * 1e3
+        "faults: body kill -9 -> all 4 wheels holding in {:.1} ms (bound {:.0} ms); restart -> 4 online {:.1} ms, resumed {:.1} ms",
+        f.stop_s * 1e3,
+        f.stop_bound_s * 1e3,
+        f.online_s * 1e3,
+        f.resumed_s * 1e3
     );
-    assert!(stop <= bound, "wheels stopped {stop:.3} s after the kill");
-    // And they really did stop driving, not just flag it: none drives now.
-    drain(&states);
-    let (_, st, _) = next_state(&states, "a state", |_, _| true).await;
-    assert!(st.holding && st.speed.abs() < 0.01, "{st:?}");
-    drop(first);
-
-    // Restart: rediscovers all four and takes a command within 1 s.
-    drain(&statuses);
-    drain(&states);
-    let t1 = Instant::now();
-    let _second = body(R, &flags);
-    let (seen, _) = next_status(&statuses, "4 wheels online again", |st| {
-        online(st).len() == 4
-    })
-    .await;
-    let reply = command(s, R, &drive(SPEED), WireFormat::Postcard).await;
-    let acked_at = Instant::now();
-    assert!(acked(&reply), "{reply:?}");
-    // Setpoints flow again: every wheel tracks a live setpoint.
-    let flowing = all_wheels(&states, "tracking a setpoint", |st| !st.holding).await;
-    eprintln!(
-        "faults: body restart -> 4 online {:.1} ms, drive acked {:.1} ms, setpoints at all wheels {:.1} ms",
-        ms(seen - t1),
-        ms(acked_at - t1),
-        ms(flowing - t1)
-    );
-    let resumed = flowing.max(acked_at) - t1;
-    assert!(
-        resumed <= Duration::from_secs(1),
-        "resumed {resumed:?} after the restart"
-    );
-    // And the robot drives again.
-    all_wheels(&states, "driving again", |st| st.speed > 0.9 * SPEED).await;
 }
 
 /// Flags for a client of a router at `endpoint`.
@@ -285,12 +209,16 @@ async fn router_restart_client_agents_reconnect_and_the_robot_recovers() {
         let _ = within("closing the client", s.close()).await;
     }
 
-    // The router dies without a goodbye, and stays down long enough for
-    // every client to have lost it (a lost TCP connection is seen at once
-    // on loopback; there is no event to wait for from outside).
+    // The router dies without a goodbye. Once its port refuses
+    // connections its sockets are closed, and every client has seen its
+    // connection reset (on loopback, at once).
     signal(router.pid(), "-KILL");
     drop(router);
-    tokio::time::sleep(Duration::from_millis(500)).await;
+    let deadline = Instant::now() + STEP;
+    while std::net::TcpStream::connect(("127.0.0.1", port)).is_ok() {
+        assert!(Instant::now() < deadline, "the router's port still answers");
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
     let t0 = Instant::now();
     let _router = start_router(&endpoint, port).await;
     let listening = t0.elapsed();
@@ -361,13 +289,12 @@ async fn frozen_wheel_is_dropped_by_the_watchdog_and_rejoins_when_thawed() {
     // The watchdog drops a wheel silent for 3 of its state periods, counted
     // from the arrival of its last state (which came before the SIGSTOP);
     // it looks every 5 ms; plus the load margin.
-    let bound = 3.0 * DEFAULT_STATE_PERIOD + 0.005 + LOAD_MARGIN;
+    // (How soon is `newheel-bench discovery`'s freeze figure.)
     eprintln!(
-        "faults: wheel SIGSTOP -> offline in {:.1} ms (bound {:.0} ms)",
+        "faults: wheel SIGSTOP -> offline in {:.1} ms (3 state periods: {:.0} ms)",
         dropped * 1e3,
-        bound * 1e3
+        3e3 * DEFAULT_STATE_PERIOD
     );
-    assert!(dropped <= bound, "dropped {dropped:.3} s after SIGSTOP");
     assert_eq!(online(&st), vec!["w1", "w2", "w3"], "{st:#?}");
 
     // Thawed, it rejoins: online again, and applying the body's new

@@ -429,9 +429,17 @@ async fn log_rate_limit_a_flood_of_refusals_is_a_few_lines_with_counts() {
         s.refused.cmd_vel >= 1_000 && s.refused.announcements >= 30
     })
     .await;
-    // The summaries are written once their second has passed.
-    tokio::time::sleep(Duration::from_millis(1_500)).await;
-    let text = std::fs::read_to_string(&log).unwrap();
+    // The summaries are written once their second has passed: wait for
+    // the cmd_vel one.
+    let deadline = Instant::now() + STEP;
+    let text = loop {
+        let text = std::fs::read_to_string(&log).unwrap_or_default();
+        if text.contains("cmd_vel twists in the last") {
+            break text;
+        }
+        assert!(Instant::now() < deadline, "no summary line in:\n{text}");
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    };
     let refusals: Vec<&str> = text.lines().filter(|l| l.contains("refused")).collect();
     assert!(
         refusals.len() <= 10,

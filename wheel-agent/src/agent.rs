@@ -9,8 +9,10 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use newheel_core::refusals::RefusalLog;
-use newheel_net::{decode_sample, encode_payload, reply_format};
-use newheel_schemas::{Coupling, InstanceId, RobotId, WheelInfo, WheelSetpoint, WireFormat, keys};
+use newheel_net::{decode_sample, encode_payload, reply_format, watch_tokens};
+use newheel_schemas::{
+    Coupling, InstanceId, RobotId, WheelId, WheelInfo, WheelLimits, WheelSetpoint, WireFormat, keys,
+};
 use tokio::sync::{Notify, mpsc, watch};
 use tokio::time::MissedTickBehavior;
 use zenoh::Session;
@@ -19,7 +21,6 @@ use zenoh::liveliness::LivelinessToken;
 use zenoh::pubsub::{Publisher, Subscriber};
 use zenoh::qos::{CongestionControl, Priority};
 use zenoh::query::Queryable;
-use zenoh::sample::SampleKind;
 
 use crate::core::{WheelAction, WheelCore, WheelCoreConfig, WheelEvent};
 use crate::hardware::{Hardware, IdealHardware, SimHardware};
@@ -122,24 +123,21 @@ async fn watch_bodies(
     robot: &RobotId,
     tx: mpsc::Sender<BodyToken>,
 ) -> Result<Subscriber<()>> {
-    session
-        .liveliness()
-        .declare_subscriber(keys::body_alive_all(robot))
-        .history(true)
-        .callback(move |sample| {
-            let Some((_, inst)) = keys::parse_body_alive(sample.key_expr().as_str()) else {
-                return;
-            };
-            let ev = match sample.kind() {
-                SampleKind::Put => BodyToken::Alive(inst),
-                SampleKind::Delete => BodyToken::Gone(inst),
-            };
-            if tx.try_send(ev).is_err() {
-                tracing::warn!("body-token queue full: an event was dropped");
-            }
-        })
-        .await
-        .map_err(anyhow::Error::from_boxed)
+    let sub = watch_tokens(
+        session,
+        keys::body_alive_all(robot),
+        tx,
+        "body-token",
+        |key, alive| {
+            let (_, inst) = keys::parse_body_alive(key)?;
+            Some(if alive {
+                BodyToken::Alive(inst)
+            } else {
+                BodyToken::Gone(inst)
+            })
+        },
+    );
+    sub.await
         .context("declaring the body liveliness subscriber")
 }
 
@@ -242,6 +240,44 @@ async fn leave(joined: Joined) {
     tracing::info!("withdrew from robot {robot}");
 }
 
+/// The motors behind `kind`.
+async fn open_hardware(
+    kind: HardwareKind,
+    limits: &WheelLimits,
+    session: &Session,
+    id: &WheelId,
+) -> Result<Box<dyn Hardware>> {
+    Ok(match kind {
+        HardwareKind::Ideal => Box::new(IdealHardware::new(*limits)),
+        HardwareKind::Sim => Box::new(
+            SimHardware::declare(session, id)
+                .await
+                .context("connecting to the simulator's hardware interface")?,
+        ),
+    })
+}
+
+/// Follows the module's coupling (which robot it is plugged into, where),
+/// latest wins.
+async fn watch_coupling(
+    session: &Session,
+    id: &WheelId,
+) -> Result<(Subscriber<()>, watch::Receiver<Option<Coupling>>)> {
+    let (coupling_tx, coupling_rx) = watch::channel::<Option<Coupling>>(None);
+    let sub = session
+        .declare_subscriber(keys::hw_coupling(id))
+        .callback(move |sample| match decode_sample::<Coupling>(&sample) {
+            Ok(c) => {
+                coupling_tx.send_replace(Some(c));
+            }
+            Err(e) => tracing::warn!("bad coupling on {}: {e:#}", sample.key_expr()),
+        })
+        .await
+        .map_err(anyhow::Error::from_boxed)
+        .context("declaring the coupling subscriber")?;
+    Ok((sub, coupling_rx))
+}
+
 /// Runs a wheel agent on `session` until `shutdown` resolves.
 pub async fn run(
     config: WheelAgentConfig,
@@ -252,26 +288,8 @@ pub async fn run(
     let id = config.core.id.clone();
     let period = Duration::from_secs_f64(config.core.state_period.max(1e-3));
     let mut core = WheelCore::new(config.core.clone());
-    let mut hw: Box<dyn Hardware> = match config.hardware {
-        HardwareKind::Ideal => Box::new(IdealHardware::new(config.core.limits)),
-        HardwareKind::Sim => Box::new(
-            SimHardware::declare(&session, &id)
-                .await
-                .context("connecting to the simulator's hardware interface")?,
-        ),
-    };
-    let (coupling_tx, mut coupling_rx) = watch::channel::<Option<Coupling>>(None);
-    let _coupling_sub = session
-        .declare_subscriber(keys::hw_coupling(&id))
-        .callback(move |sample| match decode_sample::<Coupling>(&sample) {
-            Ok(c) => {
-                coupling_tx.send_replace(Some(c));
-            }
-            Err(e) => tracing::warn!("bad coupling on {}: {e:#}", sample.key_expr()),
-        })
-        .await
-        .map_err(anyhow::Error::from_boxed)
-        .context("declaring the coupling subscriber")?;
+    let mut hw = open_hardware(config.hardware, &config.core.limits, &session, &id).await?;
+    let (_coupling_sub, mut coupling_rx) = watch_coupling(&session, &id).await?;
     let slot = Arc::new(SetpointSlot::new(clock));
     let (body_tx, mut body_rx) = mpsc::channel::<BodyToken>(BODY_EVENTS);
     let mut joined: Option<Joined> = None;

@@ -104,6 +104,9 @@ impl Args {
 
     /// The agent configuration, checked.
     pub fn to_config(&self) -> anyhow::Result<WheelAgentConfig> {
+        // Field by field like `WheelDesc::to_wheel` (newheel-formats): the
+        // flags and the description file are two faces of the same limits,
+        // each with its own docs and defaults.
         let limits = WheelLimits {
             radius: self.radius,
             max_speed: self.max_speed,

@@ -13,15 +13,11 @@ use newheel_wheel_agent::args::Args;
 async fn main() -> ExitCode {
     newheel_net::init_logging();
     let args = Args::parse();
-    let config = match args.to_config() {
-        Ok(c) => c,
-        Err(e) => {
-            eprintln!("wheel-agent: error: {e:#}");
-            return ExitCode::from(1);
-        }
-    };
-    newheel_net::run_agent("wheel-agent", &args.zenoh_args(), |session, shutdown| {
-        newheel_wheel_agent::run(config, session, shutdown)
-    })
+    newheel_net::run_agent(
+        "wheel-agent",
+        args.to_config(),
+        &args.zenoh_args(),
+        newheel_wheel_agent::run,
+    )
     .await
 }

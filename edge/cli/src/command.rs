@@ -30,7 +30,7 @@ use super::remote::{
     unreachable_hint_for, with_session,
 };
 use super::status::StatusDecoder;
-use super::wait::{Progress, WaitLimits, report_wait, wait_for_goal};
+use super::wait::{Progress, WaitLimits, ZenohStatus, report_wait, wait_for_goal};
 use newheel_net::NetError;
 use newheel_net::parse::{
     parse_failure_kind, parse_finite, parse_mode, parse_pair, parse_robot, parse_seconds,
@@ -316,16 +316,13 @@ pub fn run_goto(args: &GotoArgs) -> Result<ExitCode> {
         let ctrl_c = async { tokio::signal::ctrl_c().await.context("waiting for Ctrl-C") };
         let mut decoder =
             StatusDecoder::with_fallback(session.clone(), robot.clone(), args.remote.timeout);
-        let outcome = wait_for_goal(
-            &subscriber,
-            Some(&bodies),
-            &mut decoder,
-            args.goal(),
-            limits,
-            &mut progress,
-            ctrl_c,
-        )
-        .await?;
+        let mut source = ZenohStatus {
+            statuses: &subscriber,
+            bodies: Some(&bodies),
+            decoder: &mut decoder,
+        };
+        let outcome =
+            wait_for_goal(&mut source, args.goal(), limits, &mut progress, ctrl_c).await?;
         progress.finish()?;
         Ok(report_wait(robot, args.goal(), &outcome, args.wait_timeout))
     })

@@ -94,17 +94,22 @@ async fn watch(session: &Session, args: &StatusArgs) -> Result<ExitCode> {
     let ctrl_c = async { tokio::signal::ctrl_c().await.context("waiting for Ctrl-C") };
     let mut decoder =
         StatusDecoder::with_fallback(session.clone(), args.robot.clone(), args.remote.timeout);
-    watch_loop(&subscriber, &mut decoder, args, ctrl_c).await
+    watch_loop(&subscriber, &mut decoder, args, ctrl_c, &mut |l| {
+        print_line(l)
+    })
+    .await
 }
 
-/// The `--watch` loop on a subscription to the robot's status: until
-/// `interrupt` resolves (Ctrl-C: status 0), stdout closes (status 0), or no
-/// first status arrives within the timeout (status 1).
+/// The `--watch` loop on a subscription to the robot's status, each line
+/// going to `out` (stdout; `Ok(false)` when it closed): until `interrupt`
+/// resolves (Ctrl-C: status 0), the output closes (status 0), or no first
+/// status arrives within the timeout (status 1).
 async fn watch_loop<I>(
     subscriber: &Subscriber<FifoChannelHandler<Sample>>,
     decoder: &mut StatusDecoder,
     args: &StatusArgs,
     interrupt: I,
+    out: &mut dyn FnMut(&str) -> Result<bool>,
 ) -> Result<ExitCode>
 where
     I: Future<Output = Result<()>>,
@@ -139,7 +144,7 @@ where
                     let earlier = faults.prime(&status);
                     if earlier > 0 && !args.json {
                         let s = if earlier == 1 { "" } else { "s" };
-                        if !print_line(&format!(
+                        if !out(&format!(
                             "({earlier} earlier fault{s} in the log: newheel status {robot})"
                         ))? {
                             return Ok(ExitCode::SUCCESS);
@@ -158,7 +163,7 @@ where
                     lines.extend(new.iter().map(|f| format!("FAULT {}", format_fault(f))));
                 }
                 for line in lines {
-                    if !print_line(&line)? {
+                    if !out(&line)? {
                         // stdout closed (`| head`): nobody is watching.
                         return Ok(ExitCode::SUCCESS);
                     }
@@ -310,6 +315,31 @@ pub fn format_status(s: &RobotStatus) -> String {
         s.requested_mode.as_str(),
         s.dof
     );
+    motion_lines(&mut o, s);
+    wheel_table(&mut o, s);
+    if !s.eject_recommended.is_empty() {
+        let _ = writeln!(o);
+        for w in &s.eject_recommended {
+            let _ = writeln!(o, "EJECT RECOMMENDED: {w} (newheel eject {} {w})", s.robot);
+        }
+    }
+    if !s.faults.is_empty() {
+        let _ = writeln!(o);
+        let shown = s.faults.len().min(FAULTS_SHOWN);
+        let _ = writeln!(
+            o,
+            "faults (last {shown} of {}, oldest first):",
+            s.faults.len()
+        );
+        for f in &s.faults[s.faults.len() - shown..] {
+            let _ = writeln!(o, "  {}", format_fault(f));
+        }
+    }
+    o
+}
+
+/// The ICR, pose, twist and goal lines of [`format_status`].
+fn motion_lines(o: &mut String, s: &RobotStatus) {
     match s.icr {
         Some(c) => {
             let _ = writeln!(o, "ICR       x {:.3} m, y {:.3} m (body frame)", c.x, c.y);
@@ -341,6 +371,10 @@ pub fn format_status(s: &RobotStatus) -> String {
             let _ = writeln!(o, "goal      none");
         }
     }
+}
+
+/// The wheel count line and the per-wheel table of [`format_status`].
+fn wheel_table(o: &mut String, s: &RobotStatus) {
     let _ = write!(o, "wheels    {}/{} online", online_count(s), s.wheels.len());
     if !s.ejected.is_empty() {
         let ids: Vec<&str> = s.ejected.iter().map(|w| w.as_str()).collect();
@@ -390,204 +424,7 @@ pub fn format_status(s: &RobotStatus) -> String {
             );
         }
     }
-    if !s.eject_recommended.is_empty() {
-        let _ = writeln!(o);
-        for w in &s.eject_recommended {
-            let _ = writeln!(o, "EJECT RECOMMENDED: {w} (newheel eject {} {w})", s.robot);
-        }
-    }
-    if !s.faults.is_empty() {
-        let _ = writeln!(o);
-        let shown = s.faults.len().min(FAULTS_SHOWN);
-        let _ = writeln!(
-            o,
-            "faults (last {shown} of {}, oldest first):",
-            s.faults.len()
-        );
-        for f in &s.faults[s.faults.len() - shown..] {
-            let _ = writeln!(o, "  {}", format_fault(f));
-        }
-    }
-    o
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::remote::RemoteArgs;
-    use newheel_net::testkit::{STEP, pair, robot, sample_status};
-    use newheel_net::{ZenohArgs, encode_payload};
-    use newheel_schemas::WireFormat;
-    use std::time::Duration;
-    use tokio::time::timeout;
-
-    #[test]
-    fn the_report_names_mode_wheels_goal_ejects_and_faults() {
-        let s = sample_status("r1");
-        let text = format_status(&s);
-        for needle in [
-            "robot r1",
-            "ackermann (requested auto), 2 DOF",
-            "ICR       x -0.300 m",
-            "w1 ",
-            "w2 ",
-            "w3 ",
-            "not reached",
-            "EJECT RECOMMENDED: w3",
-            "2/3 online; ejected: w4",
-            "w3 steer: steering motor stalled",
-        ] {
-            assert!(text.contains(needle), "{needle:?} missing from\n{text}");
-        }
-        // w3 is offline with failed steering.
-        let w3 = text.lines().find(|l| l.starts_with("w3 ")).unwrap();
-        assert!(w3.contains("no") && w3.contains("FAIL"), "{w3}");
-        assert!(!text.contains("protocol"), "{text}");
-
-        let mut old = s.clone();
-        old.protocol += 1;
-        old.goal = None;
-        old.faults.clear();
-        old.eject_recommended.clear();
-        old.ejected.clear();
-        let text = format_status(&old);
-        assert!(
-            text.contains(&format!(
-                "this CLI speaks {}",
-                newheel_schemas::PROTOCOL_VERSION
-            )),
-            "{text}"
-        );
-        assert!(text.contains("goal      none"), "{text}");
-        assert!(!text.contains("faults"), "{text}");
-        assert!(!text.contains("eject"), "{text}");
-    }
-
-    #[test]
-    fn the_update_line_is_compact() {
-        let s = sample_status("r1");
-        let line = format_update(&s);
-        assert!(!line.contains('\n'));
-        assert!(line.contains("ackermann 2 DOF"), "{line}");
-        assert!(line.contains("wheels 2/3"), "{line}");
-        assert!(line.contains("goal 6.80 m 3.04 rad"), "{line}");
-        assert!(line.contains("EJECT w3"), "{line}");
-    }
-
-    #[test]
-    fn faults_print_on_one_line() {
-        let f = Fault {
-            t: 12.0,
-            wheel: None,
-            kind: None,
-            message: "odometry residual high".into(),
-            detection: None,
-        };
-        assert_eq!(format_fault(&f), "t 12.00 s  odometry residual high");
-        assert_eq!(
-            format_fault(&sample_status("r1").faults[0]),
-            "t 10.00 s  w3 steer: steering motor stalled; switching to ackermann"
-        );
-    }
-
-    #[test]
-    fn pose_error_wraps_the_heading() {
-        let (d, h) = pose_error(
-            Pose2 {
-                x: 0.0,
-                y: 0.0,
-                theta: 3.0,
-            },
-            Pose2 {
-                x: 3.0,
-                y: 4.0,
-                theta: -3.0,
-            },
-        );
-        assert!((d - 5.0).abs() < 1e-12);
-        assert!(
-            (h - (2.0 * std::f64::consts::PI - 6.0)).abs() < 1e-12,
-            "{h}"
-        );
-    }
-
-    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-    async fn watch_needs_a_first_status_then_runs_until_interrupted() {
-        let (a, b) = pair().await;
-        let key = keys::status(&robot("t1"));
-        let subscriber = timeout(STEP, b.declare_subscriber(key.as_str()))
-            .await
-            .unwrap()
-            .unwrap();
-        let args = StatusArgs {
-            robot: robot("t1"),
-            watch: true,
-            json: false,
-            remote: RemoteArgs {
-                timeout: Duration::from_millis(300),
-                zenoh: ZenohArgs::default(),
-            },
-        };
-        // Nothing published: status 1 after the timeout.
-        let code = timeout(
-            STEP,
-            watch_loop(
-                &subscriber,
-                &mut StatusDecoder::default(),
-                &args,
-                std::future::pending(),
-            ),
-        )
-        .await
-        .unwrap()
-        .unwrap();
-        assert_eq!(code, ExitCode::from(1));
-
-        // A body publishing at 20 Hz, in postcard and in JSON, with a new
-        // fault after a while; then an interrupt.
-        let publisher = a.clone();
-        let publish = tokio::spawn(async move {
-            let mut s = sample_status("t1");
-            for i in 0u32.. {
-                s.t += 0.05;
-                if i == 5 {
-                    s.faults.push(Fault {
-                        t: s.t,
-                        wheel: None,
-                        kind: None,
-                        detection: None,
-                        message: "odometry residual high".into(),
-                    });
-                }
-                let format = if i % 2 == 0 {
-                    WireFormat::Postcard
-                } else {
-                    WireFormat::Json
-                };
-                let (payload, encoding) = encode_payload(&s, format).unwrap();
-                publisher
-                    .put(key.as_str(), payload)
-                    .encoding(encoding)
-                    .await
-                    .unwrap();
-                tokio::time::sleep(Duration::from_millis(50)).await;
-            }
-        });
-        let code = timeout(
-            STEP,
-            watch_loop(&subscriber, &mut StatusDecoder::default(), &args, async {
-                tokio::time::sleep(Duration::from_millis(800)).await;
-                Ok(())
-            }),
-        )
-        .await
-        .unwrap()
-        .unwrap();
-        assert_eq!(code, ExitCode::SUCCESS);
-
-        publish.abort();
-        drop(subscriber);
-        timeout(STEP, b.close()).await.unwrap().unwrap();
-        timeout(STEP, a.close()).await.unwrap().unwrap();
-    }
-}
+mod tests;

@@ -221,16 +221,15 @@ impl Progress {
 /// # Errors
 ///
 /// The subscription ends, stdout fails, or `interrupt` fails.
-pub async fn wait_for_goal<I>(
-    subscriber: &Subscriber<FifoChannelHandler<Sample>>,
-    bodies: Option<&Subscriber<FifoChannelHandler<Sample>>>,
-    decoder: &mut StatusDecoder,
+pub async fn wait_for_goal<S, I>(
+    source: &mut S,
     goal: Pose2,
     limits: WaitLimits,
     progress: &mut Progress,
     interrupt: I,
 ) -> Result<WaitOutcome>
 where
+    S: StatusSource,
     I: Future<Output = Result<()>>,
 {
     let started = Instant::now();
@@ -241,7 +240,7 @@ where
     let mut immobile_since: Option<Instant> = None;
     tokio::pin!(interrupt);
     loop {
-        tokio::select! {
+        let status = tokio::select! {
             result = &mut interrupt => {
                 result?;
                 return Ok(WaitOutcome::Interrupted);
@@ -252,41 +251,90 @@ where
             () = tokio::time::sleep_until(silence_deadline) => {
                 return Ok(WaitOutcome::Silent { last, after: limits.silence });
             }
-            Some(token) = next_token(bodies) => {
-                if token.kind() == zenoh::sample::SampleKind::Delete {
-                    return Ok(WaitOutcome::BodyGone);
-                }
+            input = source.next() => match input? {
+                Heard::BodyGone => return Ok(WaitOutcome::BodyGone),
+                Heard::Nothing => continue,
+                Heard::Status(status) => status,
+            },
+        };
+        let now = Instant::now();
+        silence_deadline = now + limits.silence;
+        if status.dof == 0 {
+            // The body drops a goal it cannot reach at once; a passing
+            // immobile configuration gets `limits.immobile`.
+            let since = *immobile_since.get_or_insert(now);
+            if status.goal.is_none() || now.saturating_duration_since(since) >= limits.immobile {
+                return Ok(WaitOutcome::Immobile(status));
             }
-            sample = subscriber.recv_async() => {
-                let sample = sample.map_err(|_| anyhow::anyhow!("the status subscription ended"))?;
-                let Some(status) = decoder.decode(&sample).await else { continue };
-                let now = Instant::now();
-                silence_deadline = now + limits.silence;
-                if status.dof == 0 {
-                    // The body drops a goal it cannot reach at once; a
-                    // passing immobile configuration gets `limits.immobile`.
-                    let since = *immobile_since.get_or_insert(now);
-                    if status.goal.is_none()
-                        || now.saturating_duration_since(since) >= limits.immobile
-                    {
-                        return Ok(WaitOutcome::Immobile(Box::new(status)));
-                    }
+        } else {
+            immobile_since = None;
+        }
+        match judge.judge(&status, now) {
+            Verdict::Reached => {
+                return Ok(WaitOutcome::Reached {
+                    status,
+                    elapsed: now.saturating_duration_since(started),
+                });
+            }
+            Verdict::Replaced(by) => return Ok(WaitOutcome::Replaced(by)),
+            Verdict::Pending => {
+                progress.show(&status, goal, now)?;
+                last = Some(status);
+            }
+        }
+    }
+}
+
+/// What a [`StatusSource`] heard.
+#[derive(Debug)]
+pub enum Heard {
+    /// A status of the robot.
+    Status(Box<RobotStatus>),
+    /// Something that was not a status (an undecodable sample, another
+    /// body's token): keep waiting.
+    Nothing,
+    /// The robot's body agent withdrew its liveliness token.
+    BodyGone,
+}
+
+/// Where `goto --wait` hears from the robot: its status stream and its
+/// body's liveliness.
+pub trait StatusSource {
+    /// The next thing heard.
+    ///
+    /// # Errors
+    ///
+    /// The stream ended.
+    fn next(&mut self) -> impl Future<Output = Result<Heard>>;
+}
+
+/// The robot's status subscription, with the JSON fallback decoder and
+/// (when given) a subscription to its body's liveliness tokens.
+pub struct ZenohStatus<'a> {
+    /// The status subscription.
+    pub statuses: &'a Subscriber<FifoChannelHandler<Sample>>,
+    /// The body liveliness subscription.
+    pub bodies: Option<&'a Subscriber<FifoChannelHandler<Sample>>>,
+    /// Decodes a status sample, falling back on a JSON query.
+    pub decoder: &'a mut StatusDecoder,
+}
+
+impl StatusSource for ZenohStatus<'_> {
+    async fn next(&mut self) -> Result<Heard> {
+        tokio::select! {
+            Some(token) = next_token(self.bodies) => {
+                Ok(if token.kind() == zenoh::sample::SampleKind::Delete {
+                    Heard::BodyGone
                 } else {
-                    immobile_since = None;
-                }
-                match judge.judge(&status, now) {
-                    Verdict::Reached => {
-                        return Ok(WaitOutcome::Reached {
-                            status: Box::new(status),
-                            elapsed: now.saturating_duration_since(started),
-                        });
-                    }
-                    Verdict::Replaced(by) => return Ok(WaitOutcome::Replaced(by)),
-                    Verdict::Pending => {
-                        progress.show(&status, goal, now)?;
-                        last = Some(Box::new(status));
-                    }
-                }
+                    Heard::Nothing
+                })
+            }
+            sample = self.statuses.recv_async() => {
+                let sample = sample.map_err(|_| anyhow::anyhow!("the status subscription ended"))?;
+                Ok(match self.decoder.decode(&sample).await {
+                    Some(status) => Heard::Status(Box::new(status)),
+                    None => Heard::Nothing,
+                })
             }
         }
     }
@@ -300,7 +348,6 @@ async fn next_token(bodies: Option<&Subscriber<FifoChannelHandler<Sample>>>) -> 
     }
 }
 
-/// Prints how a wait ended; the exit status.
 pub(crate) fn report_wait(
     robot: &RobotId,
     goal: Pose2,
@@ -383,187 +430,4 @@ pub(crate) fn report_wait(
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use newheel_net::encode_payload;
-    use newheel_net::testkit::{STEP, pair, reply_value, robot, sample_status};
-    use newheel_schemas::{WireFormat, keys};
-    use tokio::time::timeout;
-
-    fn goal() -> Pose2 {
-        Pose2 {
-            x: 5.0,
-            y: 5.0,
-            theta: 3.14,
-        }
-    }
-
-    #[test]
-    fn the_judge_waits_for_our_goal() {
-        let t0 = Instant::now();
-        let mut judge = GoalJudge::new(goal(), t0);
-        let mut s = sample_status("r1");
-
-        // A stale status with the previous goal, just after the command.
-        s.goal = Some(Pose2::default());
-        assert_eq!(judge.judge(&s, t0), Verdict::Pending);
-        // Ours (heading given as an equivalent angle), not reached.
-        s.goal = Some(Pose2 {
-            theta: 3.14 - std::f64::consts::TAU,
-            ..goal()
-        });
-        assert_eq!(judge.judge(&s, t0), Verdict::Pending);
-        s.goal_reached = true;
-        assert_eq!(judge.judge(&s, t0), Verdict::Reached);
-        // Cleared on arrival, after ours was seen.
-        s.goal = None;
-        assert_eq!(judge.judge(&s, t0), Verdict::Reached);
-        // Cleared without being reached: dropped.
-        s.goal_reached = false;
-        assert_eq!(judge.judge(&s, t0), Verdict::Replaced(None));
-        // Another goal.
-        s.goal = Some(Pose2 { x: 5.1, ..goal() });
-        assert_eq!(judge.judge(&s, t0), Verdict::Replaced(s.goal));
-
-        // Never seen, and the settling time is over.
-        let mut judge = GoalJudge::new(goal(), t0);
-        s.goal = None;
-        assert_eq!(judge.judge(&s, t0 + SETTLE), Verdict::Replaced(None));
-    }
-
-    #[test]
-    fn progress_text() {
-        let s = sample_status("r1");
-        let text = Progress::text(&s, goal());
-        assert!(
-            text == "distance 6.80 m, heading error 3.04 rad, mode ackermann",
-            "{text}"
-        );
-    }
-
-    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-    async fn wait_for_goal_follows_the_status_stream() {
-        let (a, b) = pair().await;
-        let key = keys::status(&robot("t1"));
-        let subscriber = timeout(STEP, b.declare_subscriber(key.as_str()))
-            .await
-            .unwrap()
-            .unwrap();
-        // A fake body going to the goal: ten statuses 50 ms apart, then
-        // reached, repeated until the test ends. Like the body agent, it
-        // logs "goal reached" as a fault without wheel or kind, and serves
-        // its latest status as JSON to queries.
-        let latest = std::sync::Arc::new(std::sync::Mutex::new(sample_status("t1")));
-        let queryable = timeout(STEP, a.declare_queryable(key.as_str()))
-            .await
-            .unwrap()
-            .unwrap();
-        let served = latest.clone();
-        let serve = tokio::spawn(async move {
-            while let Ok(query) = queryable.recv_async().await {
-                let status = served.lock().unwrap().clone();
-                reply_value(&query, &status, newheel_net::reply_format(&query)).await;
-            }
-        });
-        let publisher = a.clone();
-        let published = latest.clone();
-        let publish = tokio::spawn(async move {
-            let mut s = sample_status("t1");
-            s.goal = Some(goal());
-            loop {
-                s.faults.truncate(1);
-                for i in 0..=10 {
-                    s.pose.x = 1.0 + 0.4 * f64::from(i);
-                    s.pose.y = s.pose.x;
-                    s.pose.theta = 3.14;
-                    s.goal_reached = i == 10;
-                    if s.goal_reached {
-                        s.faults.push(newheel_schemas::Fault {
-                            t: s.t,
-                            wheel: None,
-                            kind: None,
-                            message: "goal (5.00, 5.00, 3.14) reached".into(),
-                            detection: None,
-                        });
-                    }
-                    *published.lock().unwrap() = s.clone();
-                    let (payload, encoding) = encode_payload(&s, WireFormat::Postcard).unwrap();
-                    publisher
-                        .put(key.as_str(), payload)
-                        .encoding(encoding)
-                        .await
-                        .unwrap();
-                    tokio::time::sleep(Duration::from_millis(50)).await;
-                }
-            }
-        });
-        let mut decoder =
-            StatusDecoder::with_fallback(b.clone(), robot("t1"), Duration::from_secs(2));
-        let limits = WaitLimits::new(Duration::from_secs(8));
-        let mut progress = Progress::new(false);
-        let outcome = timeout(
-            STEP,
-            wait_for_goal(
-                &subscriber,
-                None,
-                &mut decoder,
-                goal(),
-                limits,
-                &mut progress,
-                std::future::pending(),
-            ),
-        )
-        .await
-        .unwrap()
-        .unwrap();
-        let WaitOutcome::Reached { status, .. } = outcome else {
-            panic!("{outcome:?}")
-        };
-        assert!(status.goal_reached);
-        assert_eq!(pose_error(status.pose, goal()).0, 0.0);
-
-        // Interrupted at once.
-        let outcome = timeout(
-            STEP,
-            wait_for_goal(
-                &subscriber,
-                None,
-                &mut decoder,
-                goal(),
-                limits,
-                &mut progress,
-                async { Ok(()) },
-            ),
-        )
-        .await
-        .unwrap()
-        .unwrap();
-        assert_eq!(outcome, WaitOutcome::Interrupted);
-
-        // Another goal is being followed: replaced, after the settling time.
-        let other = Pose2 { x: 9.0, ..goal() };
-        let outcome = timeout(
-            STEP,
-            wait_for_goal(
-                &subscriber,
-                None,
-                &mut decoder,
-                other,
-                limits,
-                &mut progress,
-                std::future::pending(),
-            ),
-        )
-        .await
-        .unwrap()
-        .unwrap();
-        assert_eq!(outcome, WaitOutcome::Replaced(Some(goal())));
-
-        publish.abort();
-        serve.abort();
-        drop(subscriber);
-        drop(decoder);
-        timeout(STEP, b.close()).await.unwrap().unwrap();
-        timeout(STEP, a.close()).await.unwrap().unwrap();
-    }
-}
+mod tests;

@@ -284,17 +284,7 @@ impl BodyDetectors {
             if expected.abs() < cfg.fk_min_speed {
                 continue;
             }
-            let agree = obs.iter().enumerate().all(|(j, oj)| {
-                if j == i || sums[j].is_none() {
-                    return true;
-                }
-                let (qx, qy) = contact_velocity(xi, oj);
-                let (sj, cj) = oj.heading.sin_cos();
-                let (ex, ey) = (oj.speed * cj - qx, oj.speed * sj - qy);
-                (ex * ex + ey * ey).sqrt()
-                    <= cfg.fk_agree_mps + cfg.fk_agree_ratio * (qx * qx + qy * qy).sqrt()
-            });
-            if !agree {
+            if !others_agree(&cfg, xi, i, obs, &sums) {
                 continue;
             }
             judged[i] = true;
@@ -334,6 +324,26 @@ impl BodyDetectors {
     }
 }
 
+/// Whether every other rolling wheel's measured velocity agrees with the
+/// twist `xi` fitted without wheel `skip`.
+fn others_agree(
+    cfg: &BodyDetectorConfig,
+    xi: (f64, f64, f64),
+    skip: usize,
+    obs: &[Observation],
+    sums: &[Option<Sums>],
+) -> bool {
+    obs.iter().enumerate().all(|(j, oj)| {
+        if j == skip || sums[j].is_none() {
+            return true;
+        }
+        let (qx, qy) = contact_velocity(xi, oj);
+        let (sj, cj) = oj.heading.sin_cos();
+        let (ex, ey) = (oj.speed * cj - qx, oj.speed * sj - qy);
+        (ex * ex + ey * ey).sqrt()
+            <= cfg.fk_agree_mps + cfg.fk_agree_ratio * (qx * qx + qy * qy).sqrt()
+    })
+}
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -255,7 +255,57 @@ fn draw_main(trace: &Trace, area: &Area<'_>) -> Result<(), PlotError> {
         }
     }
 
-    // Ground truth, one colour per phase, each joined to the next.
+    draw_phases(&mut chart, trace)?;
+
+    // Heading arrows every `step` of travel, and bolder ones at both ends.
+    let poses = ground_truth(trace);
+    let dist = |w: &[Pose2]| (w[1].x - w[0].x).hypot(w[1].y - w[0].y);
+    let step = ARROW_STEP.max(poses.windows(2).map(dist).sum::<f64>() / MAX_ARROWS);
+    let mut travelled = 0.0;
+    let mut marks = Vec::new();
+    for w in poses.windows(2) {
+        travelled += dist(w);
+        if travelled >= step {
+            travelled %= step;
+            marks.push(w[1]);
+        }
+    }
+    let thin = ARROW_COLOUR.stroke_width(2);
+    chart.draw_series(marks.iter().map(|p| arrow(p, arrow_len, thin)))?;
+    let ends: Vec<_> = poses
+        .first()
+        .into_iter()
+        .chain(poses.last())
+        .copied()
+        .collect();
+    let bold = ARROW_COLOUR.stroke_width(3);
+    chart.draw_series(ends.iter().map(|p| arrow(p, 1.6 * arrow_len, bold)))?;
+
+    draw_footprints(&mut chart, trace, &ends)?;
+
+    // Goals, with their headings.
+    let goals: Vec<Pose2> = trace.phases.iter().map(|p| p.goal).filter(finite).collect();
+    let goal_style = GOAL_COLOUR.stroke_width(2);
+    if !goals.is_empty() {
+        chart
+            .draw_series(goals.iter().map(|g| Cross::new((g.x, g.y), 7, goal_style)))?
+            .label("goal")
+            .legend(move |(x, y)| Cross::new((x + 10, y), 5, goal_style));
+        chart.draw_series(goals.iter().map(|g| arrow(g, 1.6 * arrow_len, goal_style)))?;
+    }
+
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 16))
+        .draw()?;
+    Ok(())
+}
+
+/// Ground truth, one colour per phase, each joined to the next.
+fn draw_phases(chart: &mut Chart<'_, '_>, trace: &Trace) -> Result<(), PlotError> {
     let n = trace.samples.len();
     let mut bounds: Vec<(usize, &str)> = trace
         .phases
@@ -286,31 +336,15 @@ fn draw_main(trace: &Trace, area: &Area<'_>) -> Result<(), PlotError> {
             .legend(legend_line(style));
     }
 
-    // Heading arrows every `step` of travel, and bolder ones at both ends.
-    let poses = ground_truth(trace);
-    let dist = |w: &[Pose2]| (w[1].x - w[0].x).hypot(w[1].y - w[0].y);
-    let step = ARROW_STEP.max(poses.windows(2).map(dist).sum::<f64>() / MAX_ARROWS);
-    let mut travelled = 0.0;
-    let mut marks = Vec::new();
-    for w in poses.windows(2) {
-        travelled += dist(w);
-        if travelled >= step {
-            travelled %= step;
-            marks.push(w[1]);
-        }
-    }
-    let thin = ARROW_COLOUR.stroke_width(2);
-    chart.draw_series(marks.iter().map(|p| arrow(p, arrow_len, thin)))?;
-    let ends: Vec<_> = poses
-        .first()
-        .into_iter()
-        .chain(poses.last())
-        .copied()
-        .collect();
-    let bold = ARROW_COLOUR.stroke_width(3);
-    chart.draw_series(ends.iter().map(|p| arrow(p, 1.6 * arrow_len, bold)))?;
+    Ok(())
+}
 
-    // The footprint at the start and end.
+/// The footprint at the start and end poses.
+fn draw_footprints(
+    chart: &mut Chart<'_, '_>,
+    trace: &Trace,
+    ends: &[Pose2],
+) -> Result<(), PlotError> {
     let fp = footprint(&trace.wheel_mounts);
     for (pose, colour) in ends.iter().zip([PHASE_COLOURS[0], ARROW_COLOUR]) {
         let pts: Vec<(f64, f64)> = fp.iter().map(|&m| to_world(pose, m)).collect();
@@ -322,24 +356,6 @@ fn draw_main(trace: &Trace, area: &Area<'_>) -> Result<(), PlotError> {
         chart.draw_series(pts.iter().map(|&p| Circle::new(p, 3, colour.filled())))?;
     }
 
-    // Goals, with their headings.
-    let goals: Vec<Pose2> = trace.phases.iter().map(|p| p.goal).filter(finite).collect();
-    let goal_style = GOAL_COLOUR.stroke_width(2);
-    if !goals.is_empty() {
-        chart
-            .draw_series(goals.iter().map(|g| Cross::new((g.x, g.y), 7, goal_style)))?
-            .label("goal")
-            .legend(move |(x, y)| Cross::new((x + 10, y), 5, goal_style));
-        chart.draw_series(goals.iter().map(|g| arrow(g, 1.6 * arrow_len, goal_style)))?;
-    }
-
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 16))
-        .draw()?;
     Ok(())
 }
 

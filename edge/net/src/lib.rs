@@ -68,7 +68,9 @@ pub use codec::{
     parameters_want_json, query_wants_json, reply_format,
 };
 pub use logging::init_logging;
-pub use session::{listening_locators, open_listening, open_session, open_with_config, run_agent};
+pub use session::{
+    listening_locators, open_listening, open_session, open_with_config, run_agent, watch_tokens,
+};
 
 /// A per-process instance id (for liveliness keys): the start time in
 /// microseconds since the Unix epoch in the top 52 bits (enough until

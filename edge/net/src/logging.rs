@@ -46,10 +46,15 @@ mod tests {
     use super::*;
 
     #[test]
-    fn init_logging_twice_is_harmless() {
+    fn init_logging_twice_keeps_the_first_subscriber() {
         init_logging();
+        assert!(
+            tracing::dispatcher::has_been_set(),
+            "a global subscriber is set"
+        );
+        // The second call must neither panic nor replace it.
         init_logging();
-        tracing::info!("logging initialised twice");
+        assert!(tracing::dispatcher::has_been_set());
     }
 
     #[test]

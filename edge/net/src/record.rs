@@ -16,8 +16,9 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{RecvTimeoutError, SyncSender, TrySendError, sync_channel};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
-use newheel_schemas::{Pose2, RobotStatus, WheelSetpoint, WheelState, keys};
+use newheel_schemas::{Pose2, RobotId, RobotStatus, WheelSetpoint, WheelState, keys};
 use zenoh::Session;
+use zenoh::pubsub::Subscriber;
 use zenoh::sample::Sample;
 
 use super::{NetError, decode_sample};
@@ -112,77 +113,7 @@ where
     let flush_every = opts.flush_every;
     let mut writer = tokio::task::spawn_blocking(move || writer_loop(recorder, rx, flush_every));
 
-    let declare = |key: String, f: Box<dyn Fn(Sample) + Send + Sync>| {
-        let session = session.clone();
-        async move {
-            session
-                .declare_subscriber(key.clone())
-                .callback(f)
-                .await
-                .map_err(|e| NetError::zenoh(format!("subscribing to {key}"), e))
-        }
-    };
-    let mut subs = Vec::new();
-    {
-        let (tx, d) = (tx.clone(), dropped.clone());
-        subs.push(
-            declare(
-                keys::status(&robot),
-                Box::new(move |s| {
-                    if let Ok(st) = decode_sample::<RobotStatus>(&s) {
-                        push(&tx, &d, Event::Status(st));
-                    }
-                }),
-            )
-            .await?,
-        );
-    }
-    {
-        let (tx, d) = (tx.clone(), dropped.clone());
-        subs.push(
-            declare(
-                keys::wheel_setpoint_all(&robot),
-                Box::new(move |s| {
-                    if let Some((_, w)) = keys::parse_wheel_leaf(s.key_expr().as_str(), "setpoint")
-                        && let Ok(sp) = decode_sample::<WheelSetpoint>(&s)
-                    {
-                        push(&tx, &d, Event::Setpoint(w, sp));
-                    }
-                }),
-            )
-            .await?,
-        );
-    }
-    {
-        let (tx, d) = (tx.clone(), dropped.clone());
-        subs.push(
-            declare(
-                keys::wheel_state_all(&robot),
-                Box::new(move |s| {
-                    if let Some((_, w)) = keys::parse_wheel_leaf(s.key_expr().as_str(), "state")
-                        && let Ok(st) = decode_sample::<WheelState>(&s)
-                    {
-                        push(&tx, &d, Event::State(w, st));
-                    }
-                }),
-            )
-            .await?,
-        );
-    }
-    {
-        let (tx, d) = (tx.clone(), dropped.clone());
-        subs.push(
-            declare(
-                keys::sim_truth(&robot),
-                Box::new(move |s| {
-                    if let Ok(p) = decode_sample::<Pose2>(&s) {
-                        push(&tx, &d, Event::Truth(p));
-                    }
-                }),
-            )
-            .await?,
-        );
-    }
+    let subs = subscribe_all(session, &robot, &tx, &dropped).await?;
     let early = tokio::select! {
         () = shutdown => None,
         r = &mut writer => Some(r),
@@ -204,4 +135,59 @@ where
     Ok(finish
         .await
         .map_err(|e| LiveRecordError::Writer(e.to_string()))??)
+}
+
+/// Turns one sample of a recorded key into an event (`None`: not ours or
+/// not decodable, so not recorded).
+type Parse = fn(&Sample) -> Option<Event>;
+
+fn parse_status(s: &Sample) -> Option<Event> {
+    decode_sample::<RobotStatus>(s).ok().map(Event::Status)
+}
+
+fn parse_setpoint(s: &Sample) -> Option<Event> {
+    let (_, w) = keys::parse_wheel_leaf(s.key_expr().as_str(), "setpoint")?;
+    let sp = decode_sample::<WheelSetpoint>(s).ok()?;
+    Some(Event::Setpoint(w, sp))
+}
+
+fn parse_state(s: &Sample) -> Option<Event> {
+    let (_, w) = keys::parse_wheel_leaf(s.key_expr().as_str(), "state")?;
+    let st = decode_sample::<WheelState>(s).ok()?;
+    Some(Event::State(w, st))
+}
+
+fn parse_truth(s: &Sample) -> Option<Event> {
+    decode_sample::<Pose2>(s).ok().map(Event::Truth)
+}
+
+/// Subscribes to everything recorded about `robot`: its status, its wheels'
+/// setpoints and states, and its ground truth.
+async fn subscribe_all(
+    session: &Session,
+    robot: &RobotId,
+    tx: &SyncSender<Option<(u64, Event)>>,
+    dropped: &Arc<AtomicU64>,
+) -> Result<Vec<Subscriber<()>>, NetError> {
+    let feeds: [(String, Parse); 4] = [
+        (keys::status(robot), parse_status),
+        (keys::wheel_setpoint_all(robot), parse_setpoint),
+        (keys::wheel_state_all(robot), parse_state),
+        (keys::sim_truth(robot), parse_truth),
+    ];
+    let mut subs = Vec::with_capacity(feeds.len());
+    for (key, parse) in feeds {
+        let (tx, d) = (tx.clone(), dropped.clone());
+        let sub = session
+            .declare_subscriber(key.clone())
+            .callback(move |s| {
+                if let Some(e) = parse(&s) {
+                    push(&tx, &d, e);
+                }
+            })
+            .await
+            .map_err(|e| NetError::zenoh(format!("subscribing to {key}"), e))?;
+        subs.push(sub);
+    }
+    Ok(subs)
 }

@@ -170,23 +170,30 @@ pub async fn listening_locators(session: &Session) -> Result<Vec<String>, NetErr
     Err(NetError::NoAdminSpace { zid })
 }
 
-/// The shell of every agent binary: opens the session from `args`, runs
-/// `agent(session, shutdown)` with Ctrl-C as the shutdown, closes the
-/// session, and maps the outcome to an exit code (errors are printed with
-/// their causes, prefixed by `name`).
-pub async fn run_agent<F, Fut>(name: &str, args: &ZenohArgs, agent: F) -> std::process::ExitCode
+/// The shell of every agent binary: with a `config` (or the error that
+/// made one impossible, which exits 1 before any network), opens the
+/// session from `args`, runs `agent(config, session, shutdown)` with Ctrl-C
+/// as the shutdown, closes the session, and maps the outcome to an exit
+/// code (errors are printed with their causes, prefixed by `name`).
+pub async fn run_agent<C, F, Fut>(
+    name: &str,
+    config: anyhow::Result<C>,
+    args: &ZenohArgs,
+    agent: F,
+) -> std::process::ExitCode
 where
-    F: FnOnce(Session, std::pin::Pin<Box<dyn std::future::Future<Output = ()> + Send>>) -> Fut,
+    F: FnOnce(C, Session, std::pin::Pin<Box<dyn std::future::Future<Output = ()> + Send>>) -> Fut,
     Fut: std::future::Future<Output = anyhow::Result<()>>,
 {
     let result = async {
+        let config = config?;
         let session = open_session(args)
             .await
             .map_err(|e| anyhow::Error::new(e).context("opening the Zenoh session"))?;
         let shutdown = Box::pin(async {
             let _ = tokio::signal::ctrl_c().await;
         });
-        let result = agent(session.clone(), shutdown).await;
+        let result = agent(config, session.clone(), shutdown).await;
         let _ = session.close().await;
         result
     }
@@ -198,6 +205,43 @@ where
             std::process::ExitCode::from(1)
         }
     }
+}
+
+/// Subscribes to the liveliness tokens under `key`, with history (tokens
+/// already alive are reported too). Each put (`true`) or delete (`false`)
+/// becomes an event through `map` (`None`: not a token of ours) and is
+/// `try_send`-ed into the bounded `tx`: a full queue drops it and logs that
+/// a `what` event was lost, so Zenoh's receive thread never blocks.
+///
+/// # Errors
+///
+/// Declaring the subscriber failed.
+pub async fn watch_tokens<E, M>(
+    session: &Session,
+    key: String,
+    tx: tokio::sync::mpsc::Sender<E>,
+    what: &'static str,
+    map: M,
+) -> Result<zenoh::pubsub::Subscriber<()>, NetError>
+where
+    E: Send + 'static,
+    M: Fn(&str, bool) -> Option<E> + Send + Sync + 'static,
+{
+    session
+        .liveliness()
+        .declare_subscriber(key.clone())
+        .history(true)
+        .callback(move |sample| {
+            let alive = matches!(sample.kind(), zenoh::sample::SampleKind::Put);
+            let Some(ev) = map(sample.key_expr().as_str(), alive) else {
+                return;
+            };
+            if tx.try_send(ev).is_err() {
+                tracing::warn!("{what} queue full: a liveliness event was dropped");
+            }
+        })
+        .await
+        .map_err(|e| NetError::zenoh(format!("subscribing to the liveliness tokens {key}"), e))
 }
 
 #[cfg(test)]

@@ -11,10 +11,15 @@
 //! - [`tick`]: the control tick against the SVD-every-tick baseline;
 //! - [`sim`]: the simulator's real-time factor in fast lockstep mode;
 //! - [`fleet`]: N robots × 4 wheels in real time over Zenoh;
-//! - [`memory`]: resident memory of agent processes at steady state.
+//! - [`memory`]: resident memory of agent processes at steady state;
+//! - [`flood`]: a body agent under 10 kHz of commands and teleop;
+//! - [`failsafe`]: a killed body's wheels stopping, and a restarted body
+//!   taking over.
 
 pub mod discovery;
+pub mod failsafe;
 pub mod fleet;
+pub mod flood;
 pub mod latency;
 pub mod memory;
 pub mod sim;

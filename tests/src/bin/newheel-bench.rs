@@ -9,14 +9,23 @@ use anyhow::{Context, Result, bail};
 use clap::Parser;
 use newheel_tests::bench::{self, Figure, Size};
 
-const NAMES: [&str; 6] = ["latency", "discovery", "tick", "sim", "fleet", "memory"];
+const NAMES: [&str; 8] = [
+    "latency",
+    "discovery",
+    "failsafe",
+    "flood",
+    "tick",
+    "sim",
+    "fleet",
+    "memory",
+];
 
 /// newheel's benchmarks against the transport's own floor.
 #[derive(Debug, Parser)]
 #[command(
     name = "newheel-bench",
     version,
-    after_help = "Benchmarks: latency, discovery, tick, sim, fleet, memory (all by default).\n\
+    after_help = "Benchmarks: latency, discovery, failsafe, flood, tick, sim, fleet, memory (all by default).\n\
                   Every listener and connection is on 127.0.0.1; multicast scouting is off.\n\
                   Each figure is one JSON line: {\"bench\", \"metric\", \"value\", \"unit\", \
                   \"baseline\", \"ratio\", \"goal\", \"met\"}."
@@ -82,6 +91,15 @@ fn main() -> Result<()> {
     }
     if wanted("latency") {
         report(rt.block_on(bench::latency::run(size)).context("latency")?)?;
+    }
+    if wanted("failsafe") {
+        report(
+            rt.block_on(bench::failsafe::run(size))
+                .context("failsafe")?,
+        )?;
+    }
+    if wanted("flood") {
+        report(rt.block_on(bench::flood::run(size)).context("flood")?)?;
     }
     if wanted("discovery") {
         report(

@@ -20,9 +20,14 @@ async fn main() -> std::process::ExitCode {
     newheel_net::init_logging();
     let mut args = Args::parse();
     args.zenoh.mode.get_or_insert(Mode::Router);
-    newheel_net::run_agent("newheel-router", &args.zenoh, |_session, shutdown| async {
-        shutdown.await;
-        Ok(())
-    })
+    newheel_net::run_agent(
+        "newheel-router",
+        Ok(()),
+        &args.zenoh,
+        |(), _session, shutdown| async {
+            shutdown.await;
+            Ok(())
+        },
+    )
     .await
 }

@@ -294,56 +294,8 @@ impl InverseKinematics {
         out.wheels.resize(n, WheelTarget::default());
         let mut worst = 0.0f64;
         for (i, g) in self.geo.iter().enumerate() {
-            let vx = twist.vx - twist.wz * g.y;
-            let vy = twist.vy + twist.wz * g.x;
-            let v = (vx * vx + vy * vy).sqrt();
-            let last = self.last_angle[i];
             let t = &mut out.wheels[i];
-            match g.kind {
-                Kind::Stuck { heading, drives } => {
-                    let (s, c) = heading.sin_cos();
-                    t.heading = heading;
-                    t.steer_angle = last;
-                    t.speed = if drives { vx * c + vy * s } else { 0.0 };
-                    t.lateral_error = (-vx * s + vy * c).abs();
-                    t.held = v <= ZERO_SPEED;
-                }
-                Kind::Steered | Kind::SteeredDragged | Kind::Caster => {
-                    if v <= ZERO_SPEED {
-                        t.steer_angle = last;
-                        t.heading = wrap_angle(g.yaw + last);
-                        t.speed = 0.0;
-                        t.held = true;
-                    } else {
-                        let raw = vy.atan2(vx);
-                        let may_flip = !matches!(g.kind, Kind::Caster);
-                        let (a, flipped, limited) =
-                            choose_angle(raw, g.yaw, last, g.limits, may_flip);
-                        let heading = wrap_angle(g.yaw + a);
-                        let along = if limited {
-                            let (s, c) = heading.sin_cos();
-                            vx * c + vy * s
-                        } else if flipped {
-                            -v
-                        } else {
-                            v
-                        };
-                        t.steer_angle = a;
-                        t.heading = heading;
-                        t.flipped = flipped;
-                        t.steer_limited = limited;
-                        t.speed = if matches!(g.kind, Kind::Steered) {
-                            along
-                        } else {
-                            0.0
-                        };
-                        if limited {
-                            let (s, c) = heading.sin_cos();
-                            t.lateral_error = (-vx * s + vy * c).abs();
-                        }
-                    }
-                }
-            }
+            raw_target(g, self.last_angle[i], twist, t);
             worst = worst.max(t.speed.abs() / g.max_speed);
         }
         let scale = if worst > 1.0 { 1.0 / worst } else { 1.0 };
@@ -353,9 +305,20 @@ impl InverseKinematics {
             vy: twist.vy * scale,
             wz: twist.wz * scale,
         };
-        // Cosine factor of each steered wheel: cos(measured − target),
-        // without another transcendental when the target is along the wanted
-        // velocity.
+        let common = self.cosine_factors(twist, measured, out);
+        self.apply_cosine(common, out);
+    }
+
+    /// Scales every target by the speed-limit factor `out.scale` and fills
+    /// each steered wheel's cosine factor cos(measured − target); returns
+    /// the robot-wide factor (the smallest, gated for `AlignFirst`).
+    fn cosine_factors(
+        &self,
+        twist: Twist2,
+        measured: Option<&[(f64, f64)]>,
+        out: &mut IkOutput,
+    ) -> f64 {
+        let scale = out.scale;
         let mut common = 1.0f64;
         for (i, t) in out.wheels.iter_mut().enumerate() {
             t.speed *= scale;
@@ -366,13 +329,12 @@ impl InverseKinematics {
                 && matches!(self.geo[i].kind, Kind::Steered)
                 && t.speed != 0.0
             {
+                // Without another transcendental when the target is along
+                // the wanted velocity.
                 let (hs, hc) = if t.steer_limited {
                     t.heading.sin_cos()
                 } else {
-                    let g = &self.geo[i];
-                    let vx = twist.vx - twist.wz * g.y;
-                    let vy = twist.vy + twist.wz * g.x;
-                    let v = (vx * vx + vy * vy).sqrt();
+                    let (vx, vy, v) = contact_velocity(&self.geo[i], twist);
                     let sign = if t.flipped { -1.0 } else { 1.0 };
                     (sign * vy / v, sign * vx / v)
                 };
@@ -384,6 +346,13 @@ impl InverseKinematics {
             let (gate, full) = (ALIGN_GATE_RAD.cos(), ALIGN_FULL_RAD.cos());
             common = ((common - gate) / (full - gate)).clamp(0.0, 1.0);
         }
+        common
+    }
+
+    /// Applies the cosine policy to the wheel speeds (and, robot-wide, to
+    /// the twist) and remembers each steerable wheel's angle for the next
+    /// tick's continuity.
+    fn apply_cosine(&mut self, common: f64, out: &mut IkOutput) {
         let robot_wide = matches!(
             self.cosine,
             CosineScaling::RobotWide | CosineScaling::AlignFirst
@@ -425,218 +394,61 @@ impl InverseKinematics {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::model::{BodyParams, Wheel};
-    use approx::assert_relative_eq;
-    use newheel_schemas::{RobotId, WheelId};
-    use std::f64::consts::FRAC_PI_4;
+/// Velocity of a wheel's contact point for a body twist: (vx, vy, |v|), m/s.
+fn contact_velocity(g: &Geo, twist: Twist2) -> (f64, f64, f64) {
+    let vx = twist.vx - twist.wz * g.y;
+    let vy = twist.vy + twist.wz * g.x;
+    (vx, vy, (vx * vx + vy * vy).sqrt())
+}
 
-    fn model(pts: &[(f64, f64)]) -> RobotModel {
-        let wheels = pts
-            .iter()
-            .enumerate()
-            .map(|(i, &(x, y))| Wheel::new(WheelId::new(format!("w{}", i + 1)).unwrap(), x, y))
-            .collect();
-        RobotModel::new(RobotId::new("r").unwrap(), BodyParams::default(), wheels).unwrap()
-    }
-
-    fn square() -> RobotModel {
-        model(&[(0.3, 0.3), (-0.3, 0.3), (-0.3, -0.3), (0.3, -0.3)])
-    }
-
-    #[test]
-    fn square_forward_all_wheels_ahead() {
-        let mut ik = InverseKinematics::new(&square());
-        let out = ik.solve(
-            Twist2 {
-                vx: 0.5,
-                vy: 0.0,
-                wz: 0.0,
-            },
-            None,
-        );
-        for t in &out.wheels {
-            assert_relative_eq!(t.heading, 0.0);
-            assert_relative_eq!(t.speed, 0.5);
+/// One wheel's target before speed limiting and cosine scaling; `last` is
+/// its previous steer angle, rad.
+fn raw_target(g: &Geo, last: f64, twist: Twist2, t: &mut WheelTarget) {
+    let (vx, vy, v) = contact_velocity(g, twist);
+    match g.kind {
+        Kind::Stuck { heading, drives } => {
+            let (s, c) = heading.sin_cos();
+            t.heading = heading;
+            t.steer_angle = last;
+            t.speed = if drives { vx * c + vy * s } else { 0.0 };
+            t.lateral_error = (-vx * s + vy * c).abs();
+            t.held = v <= ZERO_SPEED;
         }
-    }
-
-    #[test]
-    fn square_spin_in_place_tangent_with_flips() {
-        // ω = 1 rad/s: each wheel at r = 0.3√2 m moves tangentially at
-        // 0.4243 m/s. From heading 0 the nearer of (tangent, tangent+π).
-        let mut ik = InverseKinematics::new(&square());
-        let out = ik.solve(
-            Twist2 {
-                vx: 0.0,
-                vy: 0.0,
-                wz: 1.0,
-            },
-            None,
-        );
-        let r = 0.3 * 2f64.sqrt();
-        let expect = [-FRAC_PI_4, FRAC_PI_4, -FRAC_PI_4, FRAC_PI_4];
-        let sign = [-1.0, -1.0, 1.0, 1.0];
-        for (k, t) in out.wheels.iter().enumerate() {
-            assert_relative_eq!(t.heading, expect[k], epsilon = 1e-12);
-            assert_relative_eq!(t.speed, sign[k] * r, epsilon = 1e-12);
+        Kind::Steered | Kind::SteeredDragged | Kind::Caster => {
+            if v <= ZERO_SPEED {
+                t.steer_angle = last;
+                t.heading = wrap_angle(g.yaw + last);
+                t.speed = 0.0;
+                t.held = true;
+                return;
+            }
+            let may_flip = !matches!(g.kind, Kind::Caster);
+            let (a, flipped, limited) = choose_angle(vy.atan2(vx), g.yaw, last, g.limits, may_flip);
+            let heading = wrap_angle(g.yaw + a);
+            let along = if limited {
+                let (s, c) = heading.sin_cos();
+                vx * c + vy * s
+            } else if flipped {
+                -v
+            } else {
+                v
+            };
+            t.steer_angle = a;
+            t.heading = heading;
+            t.flipped = flipped;
+            t.steer_limited = limited;
+            t.speed = if matches!(g.kind, Kind::Steered) {
+                along
+            } else {
+                0.0
+            };
+            if limited {
+                let (s, c) = heading.sin_cos();
+                t.lateral_error = (-vx * s + vy * c).abs();
+            }
         }
-    }
-
-    #[test]
-    fn zero_command_holds_headings() {
-        let mut ik = InverseKinematics::new(&square());
-        let a = ik.solve(
-            Twist2 {
-                vx: 0.0,
-                vy: 0.3,
-                wz: 0.0,
-            },
-            None,
-        );
-        let b = ik.solve(Twist2::ZERO, None);
-        for (x, y) in a.wheels.iter().zip(&b.wheels) {
-            assert_relative_eq!(x.heading, y.heading);
-            assert!(y.held);
-            assert_eq!(y.speed, 0.0);
-        }
-    }
-
-    #[test]
-    fn rotation_about_a_wheel_holds_that_wheel() {
-        let m = square();
-        let mut ik = InverseKinematics::new(&m);
-        ik.solve(
-            Twist2 {
-                vx: 0.2,
-                vy: 0.2,
-                wz: 0.0,
-            },
-            None,
-        );
-        // Rotate about w1 at (0.3, 0.3).
-        let tw = crate::geom::twist_at_origin(
-            Twist2 {
-                vx: 0.0,
-                vy: 0.0,
-                wz: 0.5,
-            },
-            nalgebra::Vector2::new(0.3, 0.3),
-        );
-        let out = ik.solve(tw, None);
-        assert!(out.wheels[0].held);
-        assert_eq!(out.wheels[0].speed, 0.0);
-        assert_relative_eq!(out.wheels[0].heading, FRAC_PI_4, epsilon = 1e-12);
-    }
-
-    #[test]
-    fn desaturation_scales_everything_by_one_factor() {
-        let mut ik = InverseKinematics::new(&square());
-        let out = ik.solve(
-            Twist2 {
-                vx: 2.0,
-                vy: 0.0,
-                wz: 3.0,
-            },
-            None,
-        );
-        let peak = out.wheels.iter().map(|t| t.speed.abs()).fold(0.0, f64::max);
-        assert_relative_eq!(peak, 1.0, epsilon = 1e-12);
-        assert!(out.scale < 1.0);
-        assert_relative_eq!(out.twist.wz / out.twist.vx, 1.5, epsilon = 1e-12);
-    }
-
-    #[test]
-    fn cosine_scaling_slows_a_turning_wheel() {
-        let mut ik = InverseKinematics::new(&square());
-        ik.set_cosine_scaling(CosineScaling::PerWheel);
-        let measured = [0.0, 0.0, 0.0, std::f64::consts::FRAC_PI_3];
-        let out = ik.solve(
-            Twist2 {
-                vx: 0.4,
-                vy: 0.0,
-                wz: 0.0,
-            },
-            Some(&measured),
-        );
-        assert_relative_eq!(out.wheels[0].speed, 0.4, epsilon = 1e-12);
-        assert_relative_eq!(out.wheels[3].speed, 0.2, epsilon = 1e-12);
-        // Robot-wide: everyone slows by the worst wheel's factor, so the
-        // ICR (here: none, a translation) does not move.
-        ik.set_cosine_scaling(CosineScaling::RobotWide);
-        let out = ik.solve(
-            Twist2 {
-                vx: 0.4,
-                vy: 0.0,
-                wz: 0.0,
-            },
-            Some(&measured),
-        );
-        for t in &out.wheels {
-            assert_relative_eq!(t.speed, 0.2, epsilon = 1e-12);
-        }
-        assert_relative_eq!(out.alignment, 0.5, epsilon = 1e-12);
-        assert_relative_eq!(out.twist.vx, 0.2, epsilon = 1e-12);
-    }
-
-    /// Regression: with plain robot-wide cosine scaling, a wheel 50° off
-    /// still drove at 64 % and pushed sideways against the others (the
-    /// friction limit at the start of a turn about a dragged wheel).
-    #[test]
-    fn align_first_holds_the_drive_until_the_wheels_are_near_their_targets() {
-        let mut ik = InverseKinematics::new(&square());
-        assert_eq!(ik.cosine, CosineScaling::AlignFirst, "the default");
-        let twist = Twist2 {
-            vx: 0.4,
-            vy: 0.0,
-            wz: 0.0,
-        };
-        let speed_with = |ik: &mut InverseKinematics, off: f64| {
-            let out = ik.solve(twist, Some(&[0.0, 0.0, 0.0, off]));
-            out.wheels.iter().map(|t| t.speed).fold(f64::MIN, f64::max)
-        };
-        assert_eq!(speed_with(&mut ik, 0.9), 0.0);
-        assert_eq!(speed_with(&mut ik, ALIGN_GATE_RAD + 0.01), 0.0);
-        assert_relative_eq!(
-            speed_with(&mut ik, ALIGN_FULL_RAD - 0.01),
-            0.4,
-            epsilon = 1e-12
-        );
-        let mid = speed_with(&mut ik, 0.3);
-        assert!(mid > 0.0 && mid < 0.4, "{mid}");
-    }
-
-    #[test]
-    fn steering_limits_pick_the_reachable_representative() {
-        let mut m = square();
-        let mut wheels = m.wheels().to_vec();
-        wheels[0].limits.steer_limits = Some([-1.0, 1.0]);
-        m = RobotModel::new(m.id().clone(), m.body().clone(), wheels).unwrap();
-        let mut ik = InverseKinematics::new(&m);
-        // Straight left: π/2 is outside ±1 rad, −π/2 too; nothing reaches.
-        let out = ik.solve(
-            Twist2 {
-                vx: 0.0,
-                vy: 0.5,
-                wz: 0.0,
-            },
-            None,
-        );
-        assert!(out.wheels[0].steer_limited);
-        assert!(out.wheels[0].steer_angle.abs() <= 1.0 + 1e-12);
-        // Backwards-left at 135°: the flipped −45° is inside the limits.
-        let out = ik.solve(
-            Twist2 {
-                vx: -0.5,
-                vy: 0.5,
-                wz: 0.0,
-            },
-            None,
-        );
-        assert!(!out.wheels[0].steer_limited);
-        assert!(out.wheels[0].flipped);
-        assert_relative_eq!(out.wheels[0].steer_angle, -FRAC_PI_4, epsilon = 1e-12);
     }
 }
+
+#[cfg(test)]
+mod tests;

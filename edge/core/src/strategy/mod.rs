@@ -25,9 +25,11 @@
 //!    give (the margin is for slopes, softer ground and accelerating).
 
 pub mod drag;
+mod eject;
 pub mod loads;
 mod solution;
 
 pub use drag::{DragProblem, ForceAllocator, TerrainParams, locked_wheel_force};
+pub use eject::{EJECT_MARGIN, EjectReason};
 pub use loads::{level_loads, static_loads};
-pub use solution::{DragPlan, EJECT_MARGIN, EjectReason, ModeError, ModeSolution, solve_mode};
+pub use solution::{DragPlan, ModeError, ModeSolution, solve_mode};

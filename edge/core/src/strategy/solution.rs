@@ -5,51 +5,11 @@ use nalgebra::Vector2;
 use newheel_schemas::{ModeRequest, MotionMode, Sig, Twist2, Vec2, WheelId};
 
 use super::drag::{DragProblem, TerrainParams};
+use super::eject::{EjectReason, recommend_ejections};
 use super::loads::level_loads;
 use crate::geom::{twist_at_origin, unit, v2, wrap_angle};
 use crate::model::{RobotModel, Wheel};
 use crate::modes::{Feasible, FeasibleSet, LineConstraint, closest_on_axle, remap_lateral_to_yaw};
-
-/// A dragged wheel is a liability once dragging it needs more than this
-/// share of what the weakest functional wheel can give: the rest is the
-/// margin for slopes, softer ground and accelerating.
-pub const EJECT_MARGIN: f64 = 0.8;
-
-/// Why the strategy recommends ejecting a wheel.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum EjectReason {
-    /// Keeping it leaves fewer than 2 feasible degrees of freedom.
-    Immobilises {
-        /// DOF with it.
-        dof: u8,
-        /// DOF without it.
-        dof_without: u8,
-    },
-    /// Dragging it needs more than [`EJECT_MARGIN`] of the force a
-    /// functional wheel can give.
-    TooMuchDrag {
-        /// Peak functional-wheel force needed, N.
-        needed: f64,
-        /// The smallest functional-wheel capacity, N.
-        capacity: f64,
-    },
-}
-
-impl std::fmt::Display for EjectReason {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            EjectReason::Immobilises { dof, dof_without } => write!(
-                f,
-                "with it the robot has {dof} DOF, without it {dof_without}"
-            ),
-            EjectReason::TooMuchDrag { needed, capacity } => write!(
-                f,
-                "dragging it needs {needed:.1} N per wheel, more than {:.0} % of the {capacity:.1} N a functional wheel gives",
-                EJECT_MARGIN * 100.0
-            ),
-        }
-    }
-}
 
 /// How a configuration drags its failed wheels.
 #[derive(Debug, Clone, PartialEq)]
@@ -118,10 +78,14 @@ pub enum ModeError {
     BadIcr(f64, f64),
 }
 
+/// An axle line a forced mode adds: a point on it (body frame, m) and the
+/// front heading (rad).
+type AxleLine = (Vector2<f64>, f64);
+
 /// One row per velocity component a driven wheel controls (unscaled twist
 /// coordinates): two for a steerable drive (its contact moves any way),
 /// one along the heading of a stuck one.
-fn actuator_rows(model: &RobotModel) -> Vec<nalgebra::Vector3<f64>> {
+pub(super) fn actuator_rows(model: &RobotModel) -> Vec<nalgebra::Vector3<f64>> {
     let mut rows = Vec::new();
     for w in model.wheels().iter().filter(|w| w.can_drive()) {
         let (px, py) = (w.mount.x, w.mount.y);
@@ -136,7 +100,7 @@ fn actuator_rows(model: &RobotModel) -> Vec<nalgebra::Vector3<f64>> {
     rows
 }
 
-fn stuck_constraints(model: &RobotModel) -> Vec<LineConstraint> {
+pub(super) fn stuck_constraints(model: &RobotModel) -> Vec<LineConstraint> {
     model
         .wheels()
         .iter()
@@ -149,11 +113,11 @@ fn stuck_constraints(model: &RobotModel) -> Vec<LineConstraint> {
 }
 
 /// The axle line a forced mode adds, as (point, front heading).
-fn mode_line(
+pub(super) fn mode_line(
     model: &RobotModel,
     req: ModeRequest,
     icr: Option<Vector2<f64>>,
-) -> Result<Option<(Vector2<f64>, f64)>, ModeError> {
+) -> Result<Option<AxleLine>, ModeError> {
     let rear_first = |a: &&Wheel, b: &&Wheel| a.mount.x.total_cmp(&b.mount.x);
     Ok(match req {
         ModeRequest::Auto | ModeRequest::Omni => None,
@@ -211,6 +175,35 @@ fn mode_line(
     })
 }
 
+/// The feasible set under the stuck wheels' constraints and the line a
+/// forced mode adds (returned as well), with a note per stuck wheel.
+fn feasible_set(
+    model: &RobotModel,
+    req: ModeRequest,
+    icr: Option<Vector2<f64>>,
+    notes: &mut Vec<String>,
+) -> Result<(FeasibleSet, Option<AxleLine>), ModeError> {
+    let mut constraints = stuck_constraints(model);
+    for w in model.wheels().iter().filter(|w| w.heading_fixed()) {
+        notes.push(format!(
+            "{}: steering stuck at {:.3} rad (body frame); it cannot move sideways",
+            w.id,
+            w.stuck_heading()
+        ));
+    }
+    let forced = mode_line(model, req, icr)?;
+    if let Some((p, h)) = forced {
+        constraints.push(LineConstraint {
+            point: p,
+            heading: h,
+        });
+    }
+    Ok((
+        FeasibleSet::new(constraints, model.characteristic_radius()),
+        forced,
+    ))
+}
+
 /// Solves the mode for `model` under request `req`, with optional centre
 /// `icr` (body frame, m) and ground `terrain`.
 pub fn solve_mode(
@@ -229,22 +222,7 @@ pub fn solve_mode(
     let icr = icr.map(v2);
     let radius = model.characteristic_radius();
     let mut notes = Vec::new();
-    let mut constraints = stuck_constraints(model);
-    for w in model.wheels().iter().filter(|w| w.heading_fixed()) {
-        notes.push(format!(
-            "{}: steering stuck at {:.3} rad (body frame); it cannot move sideways",
-            w.id,
-            w.stuck_heading()
-        ));
-    }
-    let forced = mode_line(model, req, icr)?;
-    if let Some((p, h)) = forced {
-        constraints.push(LineConstraint {
-            point: p,
-            heading: h,
-        });
-    }
-    let feasible = FeasibleSet::new(constraints, radius);
+    let (feasible, forced) = feasible_set(model, req, icr, &mut notes)?;
     let actuated = feasible.actuated_dof(&actuator_rows(model));
     // Fix (one wheel reported as omni with 3 DOF): a configuration whose
     // driven wheels cannot move it along every feasible direction is not
@@ -262,16 +240,58 @@ pub fn solve_mode(
             !w.limits.passive && w.failures.drive_failed
         })
         .collect();
-    let dead = dragged
-        .iter()
-        .any(|&i| model.wheels()[i].failures.steer_failed);
-
     let shape = if any_drive {
         feasible.shape()
     } else {
         Feasible::Immobile
     };
-    let (mode, centre, front) = match shape {
+    let (mode, centre, front) = pick_mode(model, req, shape, forced, icr, &dragged);
+    if !model.wheels().iter().any(Wheel::can_drive) {
+        notes.push("no wheel can drive: immobile".to_owned());
+    }
+    let dof = if any_drive { feasible.dof() } else { 0 };
+    notes.push(format!("mode {} with {dof} DOF", mode.as_str()));
+
+    let drag = if dragged.is_empty() || !any_drive {
+        None
+    } else {
+        Some(plan_drag(model, &dragged, &feasible, terrain, &mut notes))
+    };
+    let eject = recommend_ejections(model, req, terrain, dof, drag.as_ref(), &mut notes);
+
+    let centre_reach = model
+        .wheels()
+        .iter()
+        .map(|w| (w.position() - centre).norm())
+        .fold(0.0, f64::max);
+    Ok(ModeSolution {
+        centre_reach,
+        requested: req,
+        mode,
+        feasible,
+        centre,
+        front,
+        remap_radius: radius,
+        drag,
+        eject,
+        notes,
+    })
+}
+
+/// The mode, its centre (body frame, m) and front heading (rad) for the
+/// feasible `shape`; `dragged` are the model indices of drive-failed wheels.
+fn pick_mode(
+    model: &RobotModel,
+    req: ModeRequest,
+    shape: Feasible,
+    forced: Option<AxleLine>,
+    icr: Option<Vector2<f64>>,
+    dragged: &[usize],
+) -> (MotionMode, Vector2<f64>, f64) {
+    let dead = dragged
+        .iter()
+        .any(|&i| model.wheels()[i].failures.steer_failed);
+    match shape {
         Feasible::Omni => {
             let c = icr.unwrap_or_else(|| model.driven_centroid());
             let mode = if dragged.is_empty() {
@@ -302,84 +322,7 @@ pub fn solve_mode(
         }
         Feasible::Rotate { centre } => (MotionMode::RotateOnly, centre, 0.0),
         Feasible::Immobile => (MotionMode::Immobile, model.centroid(), 0.0),
-    };
-    if !model.wheels().iter().any(Wheel::can_drive) {
-        notes.push("no wheel can drive: immobile".to_owned());
     }
-    notes.push(format!(
-        "mode {} with {} DOF",
-        mode.as_str(),
-        if any_drive { feasible.dof() } else { 0 }
-    ));
-
-    let drag = if dragged.is_empty() || !any_drive {
-        None
-    } else {
-        Some(plan_drag(model, &dragged, &feasible, terrain, &mut notes))
-    };
-
-    let mut eject = Vec::new();
-    let dof = if any_drive { feasible.dof() } else { 0 };
-    if dof < 2
-        && let Some((id, without)) = best_ejection(model, req, terrain)
-    {
-        notes.push(format!(
-            "eject {id}: it leaves {dof} DOF; without it {without}"
-        ));
-        eject.push((
-            id,
-            EjectReason::Immobilises {
-                dof,
-                dof_without: without,
-            },
-        ));
-    }
-    if let Some(plan) = &drag {
-        // Translation is the motion the robot cannot do without; rotation
-        // can always be made about the best centre.
-        let needed = plan.peak_force_translate;
-        if needed > EJECT_MARGIN * plan.capacity {
-            // The heaviest dragged wheel is the liability.
-            if let Some(&i) = plan.dragged.iter().max_by(|&&a, &&b| {
-                let la = model.wheels()[a].limits.mass;
-                let lb = model.wheels()[b].limits.mass;
-                la.total_cmp(&lb)
-            }) {
-                let id = model.wheels()[i].id.clone();
-                if !eject.iter().any(|(e, _)| e == &id) {
-                    notes.push(format!(
-                        "eject {id}: dragging it needs {needed:.1} N per wheel; a functional wheel gives {:.1} N",
-                        plan.capacity
-                    ));
-                    eject.push((
-                        id,
-                        EjectReason::TooMuchDrag {
-                            needed,
-                            capacity: plan.capacity,
-                        },
-                    ));
-                }
-            }
-        }
-    }
-
-    let centre_reach = model
-        .wheels()
-        .iter()
-        .map(|w| (w.position() - centre).norm())
-        .fold(0.0, f64::max);
-    Ok(ModeSolution {
-        centre_reach,
-        requested: req,
-        mode,
-        feasible,
-        centre,
-        front,
-        remap_radius: radius,
-        drag,
-        eject,
-        notes,
-    })
 }
 
 fn plan_drag(
@@ -404,32 +347,8 @@ fn plan_drag(
     let naive_peak_force = problem
         .peak_translate(0.0)
         .max(problem.peak_rotate(model.centroid()));
-    let (travel_heading, peak_force_translate, rotation_centre, peak_force_rotate) = match feasible
-        .shape()
-    {
-        Feasible::Line { point, heading } => {
-            // Travel is forced along the line's heading; rotate about the
-            // best point of the axle line.
-            let axle = unit(heading + std::f64::consts::FRAC_PI_2);
-            let span = 3.0 * model.characteristic_radius();
-            let cands = (-60..=60).map(|k| point + axle * (span * k as f64 / 60.0));
-            let (c, pr) = problem.best_rotation(cands);
-            (heading, problem.peak_translate(heading), c, pr)
-        }
-        _ => {
-            let (dir, pt) = problem.best_translation();
-            // Candidates: a grid over the layout's bounding box grown by
-            // the characteristic radius, plus every wheel mount.
-            let r = model.characteristic_radius();
-            let c0 = model.centroid();
-            let grid = (-20..=20).flat_map(move |i| {
-                (-20..=20).map(move |j| c0 + Vector2::new(i as f64, j as f64) * (2.0 * r / 20.0))
-            });
-            let mounts: Vec<Vector2<f64>> = model.wheels().iter().map(Wheel::position).collect();
-            let (c, pr) = problem.best_rotation(grid.chain(mounts));
-            (dir, pt, c, pr)
-        }
-    };
+    let (travel_heading, peak_force_translate, rotation_centre, peak_force_rotate) =
+        best_drag_motion(model, &problem, feasible);
     for &i in dragged {
         let w = &model.wheels()[i];
         notes.push(format!(
@@ -464,56 +383,36 @@ fn plan_drag(
     }
 }
 
-/// The failed wheel whose removal leaves the most DOF, and that DOF.
-fn best_ejection(
+/// The drag-friendliest motions: (travel heading rad, its peak force N,
+/// rotation centre m, its peak force N). On an axle line travel is forced
+/// along the line and rotation is about the best point of the axle.
+fn best_drag_motion(
     model: &RobotModel,
-    req: ModeRequest,
-    terrain: TerrainParams,
-) -> Option<(WheelId, u8)> {
-    let mut best: Option<(WheelId, u8, bool)> = None;
-    for w in model.wheels().iter().filter(|w| w.failures.any()) {
-        let Some(rest) = model.without(&w.id) else {
-            continue;
-        };
-        let Ok(sol) = solve_mode_without_ejection(&rest, req, terrain) else {
-            continue;
-        };
-        let dead = w.failures.steer_failed && w.failures.drive_failed;
-        let better = match &best {
-            None => true,
-            Some((_, d, was_dead)) => sol > *d || (sol == *d && dead && !was_dead),
-        };
-        if better {
-            best = Some((w.id.clone(), sol, dead));
+    problem: &DragProblem,
+    feasible: &FeasibleSet,
+) -> (f64, f64, Vector2<f64>, f64) {
+    match feasible.shape() {
+        Feasible::Line { point, heading } => {
+            let axle = unit(heading + std::f64::consts::FRAC_PI_2);
+            let span = 3.0 * model.characteristic_radius();
+            let cands = (-60..=60).map(|k| point + axle * (span * k as f64 / 60.0));
+            let (c, pr) = problem.best_rotation(cands);
+            (heading, problem.peak_translate(heading), c, pr)
+        }
+        _ => {
+            let (dir, pt) = problem.best_translation();
+            // Candidates: a grid over the layout's bounding box grown by
+            // the characteristic radius, plus every wheel mount.
+            let r = model.characteristic_radius();
+            let c0 = model.centroid();
+            let grid = (-20..=20).flat_map(move |i| {
+                (-20..=20).map(move |j| c0 + Vector2::new(i as f64, j as f64) * (2.0 * r / 20.0))
+            });
+            let mounts: Vec<Vector2<f64>> = model.wheels().iter().map(Wheel::position).collect();
+            let (c, pr) = problem.best_rotation(grid.chain(mounts));
+            (dir, pt, c, pr)
         }
     }
-    best.and_then(|(id, d, _)| (d > 0).then_some((id, d)))
-}
-
-fn solve_mode_without_ejection(
-    model: &RobotModel,
-    req: ModeRequest,
-    _terrain: TerrainParams,
-) -> Result<u8, ModeError> {
-    let mut c = stuck_constraints(model);
-    let req = if matches!(req, ModeRequest::Tricycle) && model.len() < 3 {
-        ModeRequest::Auto
-    } else {
-        req
-    };
-    if let Some((p, h)) = mode_line(model, req, None)? {
-        c.push(LineConstraint {
-            point: p,
-            heading: h,
-        });
-    }
-    let feasible = FeasibleSet::new(c, model.characteristic_radius());
-    let actuated = feasible.actuated_dof(&actuator_rows(model));
-    Ok(if actuated >= feasible.dof() {
-        feasible.dof()
-    } else {
-        0
-    })
 }
 
 impl ModeSolution {
@@ -565,187 +464,4 @@ impl ModeSolution {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::model::BodyParams;
-    use approx::assert_relative_eq;
-    use newheel_schemas::RobotId;
-
-    fn square() -> Vec<Wheel> {
-        [(0.3, 0.3), (-0.3, 0.3), (-0.3, -0.3), (0.3, -0.3)]
-            .iter()
-            .enumerate()
-            .map(|(i, &(x, y))| Wheel::new(WheelId::new(format!("w{}", i + 1)).unwrap(), x, y))
-            .collect()
-    }
-
-    fn build(w: Vec<Wheel>) -> RobotModel {
-        RobotModel::new(RobotId::new("r").unwrap(), BodyParams::default(), w).unwrap()
-    }
-
-    fn auto(m: &RobotModel) -> ModeSolution {
-        solve_mode(m, ModeRequest::Auto, None, TerrainParams::default()).unwrap()
-    }
-
-    #[test]
-    fn healthy_is_omni_with_three_dof() {
-        let s = auto(&build(square()));
-        assert_eq!(s.mode, MotionMode::Omni);
-        assert_eq!(s.dof(), 3);
-        assert!(s.eject.is_empty());
-    }
-
-    #[test]
-    fn failed_steering_is_ackermann_about_that_wheel() {
-        let mut w = square();
-        w[2].failures.steer_failed = true;
-        w[2].failures.steer_angle = 0.3;
-        let s = auto(&build(w));
-        assert_eq!(s.mode, MotionMode::Ackermann);
-        assert_eq!(s.dof(), 2);
-        assert_relative_eq!(s.front, 0.3, epsilon = 1e-12);
-        assert_relative_eq!(s.centre, Vector2::new(-0.3, -0.3), epsilon = 1e-12);
-        // A lateral command becomes a yaw rate and stays feasible.
-        let t = s.command_twist(
-            Twist2 {
-                vx: 0.0,
-                vy: 0.4,
-                wz: 0.0,
-            },
-            None,
-        );
-        assert!(t.wz > 0.0);
-        assert!(s.feasible.max_violation(t) < 1e-12);
-    }
-
-    #[test]
-    fn failed_drive_is_steered_drag() {
-        let mut w = square();
-        w[0].failures.drive_failed = true;
-        let s = auto(&build(w));
-        assert_eq!(s.mode, MotionMode::SteeredDrag);
-        assert_eq!(s.dof(), 3);
-        let d = s.drag.unwrap();
-        assert!(d.peak_force_translate < d.naive_peak_force);
-    }
-
-    #[test]
-    fn both_failed_is_dead_drag() {
-        let mut w = square();
-        w[3].failures = newheel_schemas::FailureFlags {
-            steer_failed: true,
-            steer_angle: 0.0,
-            drive_failed: true,
-        };
-        let s = auto(&build(w));
-        assert_eq!(s.mode, MotionMode::DeadDrag);
-        assert_eq!(s.dof(), 2);
-        assert!(s.drag.is_some());
-    }
-
-    #[test]
-    fn two_stuck_wheels_crossing_recommend_an_ejection() {
-        let mut w = square();
-        w[0].failures.steer_failed = true;
-        w[0].failures.steer_angle = 0.0;
-        w[2].failures.steer_failed = true;
-        w[2].failures.steer_angle = 1.0;
-        let s = auto(&build(w));
-        assert_eq!(s.dof(), 1);
-        assert_eq!(s.mode, MotionMode::RotateOnly);
-        assert_eq!(s.eject.len(), 1);
-        assert!(matches!(
-            s.eject[0].1,
-            EjectReason::Immobilises {
-                dof: 1,
-                dof_without: 2
-            }
-        ));
-    }
-
-    #[test]
-    fn forced_modes_on_a_healthy_robot() {
-        let m = build(square());
-        for (req, mode) in [
-            (ModeRequest::Ackermann, MotionMode::Ackermann),
-            (ModeRequest::Tricycle, MotionMode::Tricycle),
-            (ModeRequest::Diff, MotionMode::Diff),
-            (ModeRequest::Omni, MotionMode::Omni),
-        ] {
-            let s = solve_mode(&m, req, None, TerrainParams::default()).unwrap();
-            assert_eq!(s.mode, mode, "{req:?}");
-            assert_eq!(s.dof(), if mode == MotionMode::Omni { 3 } else { 2 });
-        }
-        let s = solve_mode(&m, ModeRequest::Diff, None, TerrainParams::default()).unwrap();
-        // Diff turns in place about the centroid.
-        let t = s.command_twist(
-            Twist2 {
-                vx: 0.0,
-                vy: 0.0,
-                wz: 1.0,
-            },
-            None,
-        );
-        assert_relative_eq!(t.vx, 0.0, epsilon = 1e-12);
-        assert_relative_eq!(t.vy, 0.0, epsilon = 1e-12);
-    }
-
-    /// Regression (far ICR): 1e154 turned ackermann into omni and 1.7e308
-    /// into immobile; an ICR beyond 1e4 m is refused with the reason.
-    #[test]
-    fn far_icr_is_refused_with_the_reason() {
-        let m = build(square());
-        for (x, y) in [(1e300, 0.0), (0.0, 1e154), (1.7e308, 0.0), (1e4 + 1.0, 0.0)] {
-            for req in [ModeRequest::Omni, ModeRequest::Ackermann, ModeRequest::Diff] {
-                let e =
-                    solve_mode(&m, req, Some(Vec2 { x, y }), TerrainParams::default()).unwrap_err();
-                let text = e.to_string();
-                assert!(text.contains("within 10000 m"), "{text}");
-                assert!(text.len() < 200, "{text}");
-            }
-        }
-        assert!(
-            solve_mode(
-                &m,
-                ModeRequest::Ackermann,
-                Some(Vec2 { x: -0.3, y: 1e3 }),
-                TerrainParams::default()
-            )
-            .is_ok()
-        );
-    }
-
-    /// Regression (one wheel reported as omni with 3 DOF).
-    #[test]
-    fn one_steerable_wheel_alone_cannot_do_omni() {
-        let one = build(vec![square().remove(0)]);
-        let s = auto(&one);
-        assert_eq!(s.mode, MotionMode::Immobile);
-        assert_eq!(s.dof(), 0);
-        // Two are enough.
-        let two = build(square().into_iter().take(2).collect());
-        assert_eq!(auto(&two).dof(), 3);
-    }
-
-    #[test]
-    fn all_drives_failed_is_immobile() {
-        let mut w = square();
-        for x in &mut w {
-            x.failures.drive_failed = true;
-        }
-        let s = auto(&build(w));
-        assert_eq!(s.mode, MotionMode::Immobile);
-        assert_eq!(s.dof(), 0);
-        assert_eq!(
-            s.command_twist(
-                Twist2 {
-                    vx: 1.0,
-                    vy: 0.0,
-                    wz: 0.0
-                },
-                None
-            ),
-            Twist2::ZERO
-        );
-    }
-}
+mod tests;

@@ -174,21 +174,7 @@ impl Recording {
         for m in &self.messages {
             let truth = if m.topic == status_topic {
                 let st: StatusView = decode(m, "newheel.RobotStatus")?;
-                for w in &st.wheels {
-                    if !trace.wheel_ids.contains(&w.id) {
-                        trace.wheel_ids.push(w.id.clone());
-                        trace.wheel_mounts.push((w.mount.x, w.mount.y));
-                    }
-                }
-                if let Some(goal) = st.goal.map(Pose2::from)
-                    && trace.phases.last().is_none_or(|p| p.goal != goal)
-                {
-                    trace.phases.push(PhaseMark {
-                        name: format!("goal {}", trace.phases.len() + 1),
-                        start: trace.samples.len(),
-                        goal,
-                    });
-                }
+                note_status(&mut trace, &st);
                 latest = Some(st);
                 if has_truth {
                     continue;
@@ -235,6 +221,26 @@ impl Recording {
             });
         }
         Ok(trace)
+    }
+}
+
+/// Adds the wheels `st` names for the first time and, when its goal is new,
+/// a phase.
+fn note_status(trace: &mut Trace, st: &StatusView) {
+    for w in &st.wheels {
+        if !trace.wheel_ids.contains(&w.id) {
+            trace.wheel_ids.push(w.id.clone());
+            trace.wheel_mounts.push((w.mount.x, w.mount.y));
+        }
+    }
+    if let Some(goal) = st.goal.map(Pose2::from)
+        && trace.phases.last().is_none_or(|p| p.goal != goal)
+    {
+        trace.phases.push(PhaseMark {
+            name: format!("goal {}", trace.phases.len() + 1),
+            start: trace.samples.len(),
+            goal,
+        });
     }
 }
 

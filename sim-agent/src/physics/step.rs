@@ -1,0 +1,335 @@
+//! One physics step ([`step`]): actuators, loads, external forces, contact
+//! impulses and integration, in the order the [module doc](super) gives.
+//! This is the simulator's hot loop: the contact solver's inner loop has no
+//! allocation, division or square root unless it clamps.
+
+use nalgebra::{Matrix2, Vector2};
+use newheel_core::geom::{unit, wrap_angle};
+use newheel_core::model::GRAVITY;
+
+use super::{
+    CORNERING_STIFFNESS, DRIVE_TAU, ITERATIONS, LONGITUDINAL_DAMPING, Module, Robot,
+    SLIP_SPEED_FLOOR, STEER_TAU,
+};
+use crate::terrain::Terrain;
+
+/// Minimum-norm static loads of supports at `pos` for weight `w` at `cog`
+/// (negative supports dropped and re-solved).
+fn loads(pos: &[Vector2<f64>], cog: Vector2<f64>, w: f64, out: &mut Vec<f64>) {
+    use nalgebra::{Matrix3, Vector3};
+    let n = pos.len();
+    out.clear();
+    out.resize(n, 0.0);
+    let mut active = vec![true; n];
+    for _ in 0..n.max(1) {
+        let mut aat = Matrix3::zeros();
+        for (p, _) in pos.iter().zip(&active).filter(|(_, a)| **a) {
+            let a = Vector3::new(1.0, p.x, p.y);
+            aat += a * a.transpose();
+        }
+        let b = Vector3::new(w, w * cog.x, w * cog.y);
+        let lambda = aat
+            .try_inverse()
+            .map(|i| i * b)
+            .or_else(|| aat.pseudo_inverse(1e-12).ok().map(|p| p * b))
+            .unwrap_or_else(Vector3::zeros);
+        let mut worst: Option<usize> = None;
+        for i in 0..n {
+            out[i] = if active[i] {
+                lambda.dot(&Vector3::new(1.0, pos[i].x, pos[i].y))
+            } else {
+                0.0
+            };
+            if out[i] < -1e-9 && worst.is_none_or(|k| out[i] < out[k]) {
+                worst = Some(i);
+            }
+        }
+        match worst {
+            Some(k) => active[k] = false,
+            None => break,
+        }
+    }
+    for l in out.iter_mut() {
+        *l = l.max(0.0);
+    }
+}
+
+/// Per-step constants of one contact, precomputed so the solver's inner
+/// loop has no division and no square root unless it clamps.
+struct Contact {
+    k: usize,
+    r: Vector2<f64>,
+    along: Vector2<f64>,
+    across: Vector2<f64>,
+    /// Rolling wheel (soft constraints, friction circle) or locked one
+    /// (rigid, anisotropic Coulomb ellipse).
+    drives: bool,
+    /// Locked wheel: inverse effective-mass matrix.
+    kinv: Matrix2<f64>,
+    /// Rolling wheel: longitudinal compliance and 1 / (kl + γl).
+    gamma_l: f64,
+    inv_l: f64,
+    /// Rolling wheel: lateral compliance and 1 / (kt + γ).
+    gamma: f64,
+    inv_t: f64,
+    /// Rolling wheel: drive impulse limit, and the friction circle's
+    /// radius and its square, N·s.
+    fmax: f64,
+    cap: f64,
+    cap2: f64,
+    /// Locked wheel: inverse semi-axes of the friction ellipse, 1/(N·s).
+    inv_al: f64,
+    inv_at: f64,
+}
+
+/// The body's state during a step: the rotation of its heading, and the
+/// velocity of its centre of mass (world, m/s) and its yaw rate (rad/s).
+struct Motion {
+    theta: f64,
+    st: f64,
+    ct: f64,
+    v: Vector2<f64>,
+    w: f64,
+    inv_mass: f64,
+    inv_inertia: f64,
+}
+
+impl Motion {
+    fn rot(&self, v: Vector2<f64>) -> Vector2<f64> {
+        Vector2::new(self.ct * v.x - self.st * v.y, self.st * v.x + self.ct * v.y)
+    }
+
+    /// Velocity of a point at `r` from the centre of mass (world).
+    fn at(&self, r: Vector2<f64>) -> Vector2<f64> {
+        self.v + Vector2::new(-self.w * r.y, self.w * r.x)
+    }
+
+    /// Applies impulse `p` (N·s, world) at `r` from the centre of mass.
+    fn push(&mut self, r: Vector2<f64>, p: Vector2<f64>) {
+        self.v += p * self.inv_mass;
+        self.w += (r.x * p.y - r.y * p.x) * self.inv_inertia;
+    }
+}
+
+/// Advances `robot` on `terrain` by `dt` s.
+pub fn step(robot: &mut Robot, terrain: &Terrain, dt: f64) {
+    let (mass, cog, inertia) = robot.mass_properties();
+    let theta = robot.pose.theta;
+    // One sine and cosine of the heading for every rotation of the step.
+    let (st, ct) = theta.sin_cos();
+    let mut body = Motion {
+        theta,
+        st,
+        ct,
+        v: Vector2::zeros(),
+        w: robot.omega,
+        inv_mass: 1.0 / mass,
+        inv_inertia: 1.0 / inertia,
+    };
+    // 1. Actuators.
+    for m in robot.modules.iter_mut().filter(|m| m.attached) {
+        actuate(m, dt);
+    }
+    // 2. Loads: gravity in the body frame; the slope's pull at the centre of
+    // mass height moves the load towards the downhill wheels.
+    let g_normal = GRAVITY * terrain.slope.cos();
+    let g_plane_world = unit(terrain.downhill) * (GRAVITY * terrain.slope.sin());
+    let g_plane_body = Vector2::new(
+        ct * g_plane_world.x + st * g_plane_world.y,
+        -st * g_plane_world.x + ct * g_plane_world.y,
+    );
+    let eff_cog = cog + g_plane_body * (robot.cog_height / g_normal.max(1e-6));
+    let idx: Vec<usize> = (0..robot.modules.len())
+        .filter(|&k| robot.modules[k].attached)
+        .collect();
+    let ld = support_loads(robot, &idx, terrain, eff_cog, mass * g_normal);
+    // Velocity of the centre of mass (world).
+    let r_cog = body.rot(cog);
+    body.v = robot.velocity + Vector2::new(-robot.omega * r_cog.y, robot.omega * r_cog.x);
+    // 3. External forces: slope pull, then rolling resistance per wheel.
+    body.v += g_plane_world * dt;
+    let mut contacts: Vec<Contact> = Vec::with_capacity(idx.len());
+    for (j, &k) in idx.iter().enumerate() {
+        robot.modules[k].load = ld[j];
+        if let Some(c) = contact(robot, k, cog, terrain, &mut body, dt) {
+            contacts.push(c);
+        }
+    }
+    // 4. Contact constraints, sequential impulses.
+    solve_contacts(&mut robot.modules, &contacts, &mut body);
+    for c in &contacts {
+        let m = &mut robot.modules[c.k];
+        m.force = (c.along * m.impulse.x + c.across * m.impulse.y) / dt;
+        m.drive_force = m.impulse.x / dt;
+        if m.drives() {
+            m.energy += (m.drive_force * m.rim_speed).max(0.0) * dt;
+        }
+    }
+    // 5. Integrate: back from the centre of mass to the body origin.
+    let w = body.w;
+    robot.velocity = body.v - Vector2::new(-w * r_cog.y, w * r_cog.x);
+    robot.omega = w;
+    robot.pose.x += robot.velocity.x * dt;
+    robot.pose.y += robot.velocity.y * dt;
+    robot.pose.theta = wrap_angle(robot.pose.theta + w * dt);
+}
+
+/// Steering and drive follow their commands within the module's limits.
+fn actuate(m: &mut Module, dt: f64) {
+    let lim = m.limits;
+    if m.fault.steer || lim.passive {
+        m.steer_rate = 0.0;
+    } else {
+        let want = m
+            .cmd
+            .steer_rate
+            .clamp(-lim.max_steer_rate, lim.max_steer_rate);
+        m.steer_rate += (want - m.steer_rate) * (dt / STEER_TAU).min(1.0);
+        m.steer += m.steer_rate * dt;
+        match lim.steer_limits {
+            Some([lo, hi]) if m.steer < lo || m.steer > hi => {
+                m.steer = m.steer.clamp(lo, hi);
+                m.steer_rate = 0.0;
+            }
+            Some(_) => {}
+            None => m.steer = wrap_angle(m.steer),
+        }
+    }
+    if m.drives() {
+        let want = m.cmd.drive_speed.clamp(-lim.max_speed, lim.max_speed);
+        let dv = ((want - m.rim_speed) * (dt / DRIVE_TAU).min(1.0))
+            .clamp(-lim.max_accel * dt, lim.max_accel * dt);
+        m.rim_speed += dv;
+    } else {
+        m.rim_speed = 0.0;
+    }
+}
+
+/// Normal loads of the attached modules `idx`, N (cached on level ground).
+fn support_loads(
+    robot: &mut Robot,
+    idx: &[usize],
+    terrain: &Terrain,
+    eff_cog: Vector2<f64>,
+    weight: f64,
+) -> Vec<f64> {
+    let pos: Vec<Vector2<f64>> = idx
+        .iter()
+        .map(|&k| Vector2::new(robot.modules[k].mount.x, robot.modules[k].mount.y))
+        .collect();
+    match (&robot.level_loads, terrain.slope == 0.0) {
+        (Some(cached), true) if cached.len() == pos.len() => cached.clone(),
+        _ => {
+            let mut ld = Vec::new();
+            loads(&pos, eff_cog, weight, &mut ld);
+            if terrain.slope == 0.0 {
+                robot.level_loads = Some(ld.clone());
+            }
+            ld
+        }
+    }
+}
+
+/// Applies module `k`'s rolling resistance to `body` and returns its
+/// contact constraint (`None` for a passive caster, which only rolls).
+fn contact(
+    robot: &mut Robot,
+    k: usize,
+    cog: Vector2<f64>,
+    terrain: &Terrain,
+    body: &mut Motion,
+    dt: f64,
+) -> Option<Contact> {
+    let origin = Vector2::new(robot.pose.x, robot.pose.y);
+    let m = &mut robot.modules[k];
+    m.impulse = Vector2::zeros();
+    let mount = Vector2::new(m.mount.x, m.mount.y);
+    let r = body.rot(mount - cog);
+    let world = origin + body.rot(mount);
+    let ground = terrain.at(world.x, world.y);
+    let vc = body.at(r);
+    if m.limits.passive && vc.norm() > 1e-6 {
+        // A caster trails its velocity.
+        m.steer = wrap_angle(vc.y.atan2(vc.x) - body.theta - m.mount.yaw);
+    }
+    let along = unit(body.theta + m.mount.yaw + m.steer);
+    let across = Vector2::new(-along.y, along.x);
+    if m.drives() || m.limits.passive {
+        let vl = vc.dot(&along);
+        let rr = ground.rolling * m.load * (vl / vl.abs().max(0.01));
+        let f = -along * rr;
+        body.v += f * (dt * body.inv_mass);
+        body.w += (r.x * f.y - r.y * f.x) * dt * body.inv_inertia;
+    }
+    if m.limits.passive {
+        return None;
+    }
+    let rp = Vector2::new(-r.y, r.x);
+    let kmat = Matrix2::identity() * body.inv_mass + rp * rp.transpose() * body.inv_inertia;
+    let drives = m.drives();
+    // Effective masses along and across, and the compliances: lateral
+    // γ = 1 / (c·dt), c the damping the cornering stiffness gives at this
+    // speed; longitudinal from the slip damping.
+    let kl = along.dot(&(kmat * along));
+    let kt = across.dot(&(kmat * across));
+    let damping = CORNERING_STIFFNESS * m.load / vc.norm().max(SLIP_SPEED_FLOOR);
+    let gamma = 1.0 / (damping * dt).max(1e-12);
+    let gamma_l = 1.0 / (LONGITUDINAL_DAMPING * m.load * dt).max(1e-12);
+    let cap = ground.mu * m.load * dt;
+    Some(Contact {
+        k,
+        r,
+        along,
+        across,
+        drives,
+        kinv: if drives {
+            Matrix2::zeros()
+        } else {
+            kmat.try_inverse().unwrap_or_else(Matrix2::zeros)
+        },
+        gamma_l,
+        inv_l: 1.0 / (kl + gamma_l),
+        gamma,
+        inv_t: 1.0 / (kt + gamma),
+        fmax: m.limits.max_drive_force * dt,
+        cap,
+        cap2: cap * cap,
+        inv_al: 1.0 / (ground.drag_long * m.load * dt).max(1e-12),
+        inv_at: 1.0 / (ground.drag_lat * m.load * dt).max(1e-12),
+    })
+}
+
+/// Sequential impulses over `contacts`, [`ITERATIONS`] sweeps, each
+/// accumulated impulse clamped to its friction limit.
+fn solve_contacts(modules: &mut [Module], contacts: &[Contact], body: &mut Motion) {
+    for _ in 0..ITERATIONS {
+        for c in contacts {
+            let m = &mut modules[c.k];
+            let vc = body.at(c.r);
+            let old = m.impulse;
+            let acc = if c.drives {
+                // Along and across: soft, the tyre's slip stiffnesses.
+                let dl = (m.rim_speed - vc.dot(&c.along) - c.gamma_l * old.x) * c.inv_l;
+                let dlat = -(vc.dot(&c.across) + c.gamma * old.y) * c.inv_t;
+                let mut acc = old + Vector2::new(dl, dlat);
+                acc.x = acc.x.clamp(-c.fmax, c.fmax);
+                let n2 = acc.norm_squared();
+                if n2 > c.cap2 {
+                    acc *= c.cap / n2.sqrt();
+                }
+                acc
+            } else {
+                let p_world = c.kinv * (-vc);
+                let mut acc = old + Vector2::new(p_world.dot(&c.along), p_world.dot(&c.across));
+                let e = (acc.x * c.inv_al).powi(2) + (acc.y * c.inv_at).powi(2);
+                if e > 1.0 {
+                    acc /= e.sqrt();
+                }
+                acc
+            };
+            m.impulse = acc;
+            let d = acc - old;
+            body.push(c.r, c.along * d.x + c.across * d.y);
+        }
+    }
+}

@@ -1,0 +1,159 @@
+use super::*;
+use crate::terrain::{Preset, Terrain};
+use newheel_core::model::GRAVITY;
+use newheel_formats::description::RobotDescription;
+
+fn square() -> Robot {
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/robots/square4.toml");
+    let model = RobotDescription::load_model(&path).unwrap();
+    Robot::from_model(&model, Pose2::default())
+}
+
+fn drive_all(r: &mut Robot, speed: f64) {
+    for m in &mut r.modules {
+        m.cmd.drive_speed = speed;
+    }
+}
+
+#[test]
+fn driving_straight_moves_at_the_rim_speed() {
+    let mut r = square();
+    drive_all(&mut r, 0.5);
+    let t = Terrain::default();
+    for _ in 0..2000 {
+        step(&mut r, &t, 1e-3);
+    }
+    assert!((r.velocity.x - 0.5).abs() < 1e-3, "{:?}", r.velocity);
+    assert!(r.velocity.y.abs() < 1e-6 && r.omega.abs() < 1e-6);
+    // ~0.5 m/s for the last ~1.7 s after the ramp.
+    assert!(r.pose.x > 0.8 && r.pose.x < 1.0, "{}", r.pose.x);
+}
+
+#[test]
+fn loads_sum_to_the_weight() {
+    let mut r = square();
+    step(&mut r, &Terrain::default(), 1e-3);
+    let (m, _, _) = r.mass_properties();
+    let sum: f64 = r.modules.iter().map(|m| m.load).sum();
+    assert!((sum - m * GRAVITY).abs() < 1e-6);
+}
+
+/// Regression: with the drive as a rigid velocity constraint, wheels at
+/// different headings whose rims creep at a few mm/s in disagreement
+/// (as they do while steering at a standstill) pushed against each
+/// other at the friction limit. With the tyre's longitudinal slip
+/// compliance they cost a few newtons.
+#[test]
+fn standstill_rim_speed_mismatch_costs_newtons_not_the_friction_limit() {
+    let mut r = square();
+    for (k, m) in r.modules.iter_mut().enumerate() {
+        m.steer = 0.4 * k as f64;
+        m.rim_speed = if k % 2 == 0 { 0.002 } else { -0.002 };
+        m.cmd.drive_speed = m.rim_speed;
+    }
+    let t = Terrain::default();
+    for _ in 0..200 {
+        step(&mut r, &t, 1e-3);
+    }
+    for m in &r.modules {
+        let friction = Terrain::default().at(0.0, 0.0).mu * m.load;
+        assert!(
+            m.force.norm() < 0.4 * friction,
+            "{}: {} N of {} N",
+            m.id,
+            m.force.norm(),
+            friction
+        );
+    }
+}
+
+/// A locked wheel dragged sideways costs more force than one dragged
+/// lengthwise (paper Fig. 10).
+#[test]
+fn sideways_drag_costs_more_than_lengthwise() {
+    let drag_force = |sideways: bool| {
+        let mut r = square();
+        r.modules[0].fault.drive = true;
+        if sideways {
+            r.modules[0].steer = std::f64::consts::FRAC_PI_2;
+        }
+        drive_all(&mut r, 0.4);
+        let t = Terrain::level(Preset::Gravel);
+        for _ in 0..1500 {
+            step(&mut r, &t, 1e-3);
+        }
+        r.modules[0].force.norm()
+    };
+    let (long, lat) = (drag_force(false), drag_force(true));
+    assert!(lat > long * 1.2, "sideways {lat} N vs lengthwise {long} N");
+}
+
+#[test]
+fn coasting_on_sand_stops_sooner_than_on_concrete() {
+    let coast = |p: Preset| {
+        let mut r = square();
+        r.velocity = Vector2::new(1.0, 0.0);
+        for m in &mut r.modules {
+            m.limits.passive = true;
+        }
+        let t = Terrain::level(p);
+        let mut time = 0.0;
+        while r.velocity.norm() > 0.01 && time < 20.0 {
+            step(&mut r, &t, 1e-3);
+            time += 1e-3;
+        }
+        time
+    };
+    let (sand, concrete) = (coast(Preset::Sand), coast(Preset::Concrete));
+    assert!(
+        sand < concrete / 3.0,
+        "sand {sand} s, concrete {concrete} s"
+    );
+}
+
+#[test]
+fn a_steering_wheel_turns_and_a_failed_one_holds() {
+    let mut r = square();
+    r.modules[1].fault.steer = true;
+    for m in &mut r.modules {
+        m.cmd.steer_rate = 1.0;
+    }
+    for _ in 0..500 {
+        step(&mut r, &Terrain::default(), 1e-3);
+    }
+    assert!(r.modules[0].steer > 0.4);
+    assert_eq!(r.modules[1].steer, 0.0);
+}
+
+#[test]
+fn slope_pulls_downhill_and_loads_the_downhill_wheels() {
+    let mut r = square();
+    for m in &mut r.modules {
+        m.limits.passive = true;
+    }
+    let t = Terrain {
+        slope: 0.1,
+        downhill: 0.0,
+        ..Terrain::default()
+    };
+    step(&mut r, &t, 1e-3);
+    assert!(r.velocity.x > 0.0);
+    assert!(
+        r.modules[0].load > r.modules[1].load,
+        "front (downhill) wheels carry more"
+    );
+}
+
+#[test]
+fn ejected_module_stays_behind() {
+    let mut r = square();
+    r.eject(0);
+    let left = r.module_world(0);
+    drive_all(&mut r, 0.5);
+    for _ in 0..1000 {
+        step(&mut r, &Terrain::default(), 1e-3);
+    }
+    assert_eq!(r.module_world(0), left);
+    assert!(r.pose.x > 0.2);
+}
