@@ -43,6 +43,12 @@ pub struct ActuatorCommand {
     pub drive_speed: f64,
     /// Drive force feed-forward at the contact patch, N.
     pub drive_force: f64,
+    /// Steering angle to hold, relative to the mount yaw, rad: for
+    /// hardware with its own position loop (ODrive, CiA 402). `None` while
+    /// the steering is failed or passive: leave it alone.
+    pub steer_target: Option<f64>,
+    /// Steering-rate feed-forward of that target, rad/s (the setpoint's).
+    pub steer_ff_rate: f64,
 }
 
 /// What the module's sensors read (`newheel/hw/<wheel>/sensors`).
@@ -62,6 +68,9 @@ pub struct SensorReading {
     pub current: f64,
     /// Announced faults.
     pub faults: FaultBits,
+    /// Messages from the hardware's bus ignored since start: malformed,
+    /// wrong length, unknown id, another node's (0 without a bus).
+    pub ignored: u64,
 }
 
 impl Validate for Coupling {
@@ -85,7 +94,16 @@ impl Validate for ActuatorCommand {
             MAX_SPEED_MPS,
             "m/s",
         )?;
-        bounds::magnitude("command.drive_force", self.drive_force, MAX_FORCE_N, "N")
+        bounds::magnitude("command.drive_force", self.drive_force, MAX_FORCE_N, "N")?;
+        if let Some(t) = self.steer_target {
+            bounds::magnitude("command.steer_target", t, bounds::MAX_ANGLE_RAD, "rad")?;
+        }
+        bounds::magnitude(
+            "command.steer_ff_rate",
+            self.steer_ff_rate,
+            MAX_RATE_RADPS,
+            "rad/s",
+        )
     }
 }
 

@@ -64,4 +64,7 @@ pub use wheel::{FailureFlags, FailureKind, WheelInfo, WheelLimits, WheelSetpoint
 /// 3: setpoints name their body (`WheelSetpoint::body`), states count
 /// refused setpoints, the status names its body instance and counts
 /// refusals, and every decoder checks ranges.
-pub const PROTOCOL_VERSION: u16 = 3;
+/// 4: actuator commands carry a steering target and its feed-forward (for
+/// controllers with their own position loop), readings and states count
+/// the hardware bus's ignored messages.
+pub const PROTOCOL_VERSION: u16 = 4;

@@ -204,7 +204,8 @@ fn wheel_state() -> (&'static str, Value) {
             "holding": boolean("the setpoint expired"),
             "failures": failures(),
             "info_rev": int("revision of the wheel's info"),
-            "refused": int("setpoints refused since the agent started")
+            "refused": int("setpoints refused since the agent started"),
+            "hw_ignored": int("messages the hardware bus ignored since start (malformed, wrong length, unknown id)")
         }),
     )
 }
@@ -303,6 +304,7 @@ mod tests {
             serde_json::to_value(sp).unwrap(),
         );
         let st = WheelState {
+            hw_ignored: 0,
             instance: InstanceId(1),
             seq: 1,
             stamp: 0.0,

@@ -217,6 +217,9 @@ pub struct WheelState {
     /// Setpoints refused since the agent started: out of range, from
     /// another body, for another instance, or out of order.
     pub refused: u64,
+    /// Messages the module's hardware bus ignored since start (malformed,
+    /// wrong length, unknown id, another node's); 0 without a bus.
+    pub hw_ignored: u64,
 }
 
 impl WheelLimits {

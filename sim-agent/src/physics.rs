@@ -177,6 +177,7 @@ impl Module {
     pub fn sensors(&mut self, t: f64) -> SensorReading {
         self.seq += 1;
         SensorReading {
+            ignored: 0,
             seq: self.seq,
             stamp: t,
             steer_angle: self.steer,

@@ -23,15 +23,32 @@ use zenoh::qos::{CongestionControl, Priority};
 use zenoh::query::Queryable;
 
 use crate::core::{WheelAction, WheelCore, WheelCoreConfig, WheelEvent};
+use crate::hardware::can::config::{HwConfig, Protocol};
+use crate::hardware::can::{self, bus::BusSpec};
 use crate::hardware::{Hardware, IdealHardware, SimHardware};
 
 /// Which hardware the agent drives.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum HardwareKind {
     /// The built-in ideal actuator model.
     Ideal,
     /// The simulator over Zenoh (`newheel/hw/<wheel>/...`).
     Sim,
+    /// Motor controllers on a CAN bus.
+    Can(Box<CanSetup>),
+}
+
+/// A module's motor controllers on a CAN bus, as the flags give them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CanSetup {
+    /// ODrive or CiA 402.
+    pub protocol: Protocol,
+    /// The bus.
+    pub bus: BusSpec,
+    /// The axes and their gearing.
+    pub modules: HwConfig,
+    /// How long start-up may take.
+    pub startup_timeout: Duration,
 }
 
 /// Everything a wheel agent runs with.
@@ -243,6 +260,7 @@ async fn leave(joined: Joined) {
 /// The motors behind `kind`.
 async fn open_hardware(
     kind: HardwareKind,
+    epoch: Instant,
     limits: &WheelLimits,
     session: &Session,
     id: &WheelId,
@@ -253,6 +271,11 @@ async fn open_hardware(
             SimHardware::declare(session, id)
                 .await
                 .context("connecting to the simulator's hardware interface")?,
+        ),
+        HardwareKind::Can(setup) => Box::new(
+            can::open(&setup, limits, epoch)
+                .await
+                .with_context(|| format!("starting the motor controllers on {}", setup.bus))?,
         ),
     })
 }
@@ -288,7 +311,8 @@ pub async fn run(
     let id = config.core.id.clone();
     let period = Duration::from_secs_f64(config.core.state_period.max(1e-3));
     let mut core = WheelCore::new(config.core.clone());
-    let mut hw = open_hardware(config.hardware, &config.core.limits, &session, &id).await?;
+    let mut hw =
+        open_hardware(config.hardware, clock.0, &config.core.limits, &session, &id).await?;
     let (_coupling_sub, mut coupling_rx) = watch_coupling(&session, &id).await?;
     let slot = Arc::new(SetpointSlot::new(clock));
     let (body_tx, mut body_rx) = mpsc::channel::<BodyToken>(BODY_EVENTS);

@@ -8,8 +8,14 @@ use newheel_schemas::bounds::{
 };
 use newheel_schemas::{Coupling, Mount, RobotId, WheelId, WheelLimits};
 
-use crate::agent::{HardwareKind, WheelAgentConfig};
+use std::path::PathBuf;
+
+use anyhow::Context as _;
+
+use crate::agent::{CanSetup, HardwareKind, WheelAgentConfig};
 use crate::core::WheelCoreConfig;
+use crate::hardware::can::bus::BusSpec;
+use crate::hardware::can::config::{HwConfig, Protocol};
 
 /// Which hardware to drive.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -21,6 +27,12 @@ pub enum HardwareArg {
     /// The simulator's hardware interface over Zenoh (newheel/hw/<id>/...);
     /// the simulator provides the coupling.
     Sim,
+    /// An ODrive (CANSimple, firmware 0.6) on --can: one axis drives, one
+    /// steers, as --hw-config says. Coupling from --robot and --mount.
+    Odrive,
+    /// Two CiA 402 (CANopen) drives on --can, as --hw-config says.
+    /// Coupling from --robot and --mount.
+    Cia402,
 }
 
 /// One NeWheel module's agent: announces the module on the Zenoh network
@@ -85,6 +97,22 @@ pub struct Args {
     /// until the agent restarts.
     #[arg(long)]
     pub no_detect: bool,
+    /// The CAN bus of --hardware odrive|cia402: socketcan:IFACE (Linux
+    /// SocketCAN, e.g. socketcan:can0), slcan:PATH[@BITRATE] (a CANable,
+    /// USBtin or CANUSB adapter; default 1000000 bit/s), or
+    /// emulated:odrive|cia402 (in-process emulated controllers, to try the
+    /// hardware path without hardware).
+    #[arg(long, value_name = "BUS")]
+    pub can: Option<BusSpec>,
+    /// The module's motor-controller file (TOML: [drive] and [steer] with
+    /// node_id, gear_ratio, invert, and the steering's zero_offset; see
+    /// README "Real hardware").
+    #[arg(long, value_name = "FILE.toml")]
+    pub hw_config: Option<PathBuf>,
+    /// How long both axes may take to reach closed-loop control at
+    /// start-up, s; the agent exits with what is missing after that.
+    #[arg(long, value_name = "S", default_value_t = 2.0)]
+    pub hw_startup_timeout: f64,
     /// Zenoh connection.
     #[command(flatten)]
     pub zenoh: ZenohArgs,
@@ -147,12 +175,51 @@ impl Args {
         }
         Ok(WheelAgentConfig {
             core,
-            hardware: match self.hardware {
-                HardwareArg::Ideal => HardwareKind::Ideal,
-                HardwareArg::Sim => HardwareKind::Sim,
-            },
+            hardware: self.hardware_kind()?,
             coupling,
         })
+    }
+
+    /// The hardware, with the CAN flags checked and the module file read.
+    fn hardware_kind(&self) -> anyhow::Result<HardwareKind> {
+        let protocol = match self.hardware {
+            HardwareArg::Ideal | HardwareArg::Sim => {
+                anyhow::ensure!(
+                    self.can.is_none() && self.hw_config.is_none(),
+                    "--can and --hw-config are for --hardware odrive or cia402"
+                );
+                return Ok(match self.hardware {
+                    HardwareArg::Sim => HardwareKind::Sim,
+                    _ => HardwareKind::Ideal,
+                });
+            }
+            HardwareArg::Odrive => Protocol::Odrive,
+            HardwareArg::Cia402 => Protocol::Cia402,
+        };
+        let bus = self.can.clone().context(
+            "--hardware odrive|cia402 needs --can socketcan:IFACE | slcan:PATH[@BITRATE]",
+        )?;
+        let path = self.hw_config.as_ref().context(
+            "--hardware odrive|cia402 needs --hw-config FILE.toml (see README, Real hardware)",
+        )?;
+        let modules = HwConfig::load(path, protocol)?;
+        anyhow::ensure!(
+            self.robot.is_some(),
+            "--hardware odrive|cia402 needs --robot and --mount: real modules cannot sense where they are plugged in"
+        );
+        anyhow::ensure!(
+            self.hw_startup_timeout.is_finite()
+                && self.hw_startup_timeout > 0.0
+                && self.hw_startup_timeout <= 60.0,
+            "--hw-startup-timeout must be in (0, 60] s, got {}",
+            self.hw_startup_timeout
+        );
+        Ok(HardwareKind::Can(Box::new(CanSetup {
+            protocol,
+            bus,
+            modules,
+            startup_timeout: std::time::Duration::from_secs_f64(self.hw_startup_timeout),
+        })))
     }
 }
 
@@ -201,5 +268,82 @@ mod tests {
         ])
         .unwrap();
         assert!(args.to_config().is_err());
+    }
+
+    #[test]
+    fn can_hardware_needs_its_bus_file_and_coupling_with_errors_that_say_so() {
+        let file = std::env::temp_dir().join(format!("newheel-args-{}.toml", std::process::id()));
+        std::fs::write(
+            &file,
+            "[drive]\nnode_id = 0\ngear_ratio = 10.0\n[steer]\nnode_id = 1\ngear_ratio = 50.0\nzero_offset = 0.5\n",
+        )
+        .unwrap();
+        let f = file.to_str().unwrap();
+        let err = |args: &[&str]| {
+            let mut all = vec!["wheel-agent", "--id", "w1"];
+            all.extend_from_slice(args);
+            Args::try_parse_from(all)
+                .unwrap()
+                .to_config()
+                .unwrap_err()
+                .to_string()
+        };
+        assert!(err(&["--hardware", "odrive"]).contains("needs --can"));
+        assert!(
+            err(&["--hardware", "odrive", "--can", "slcan:/dev/ttyACM0"])
+                .contains("needs --hw-config")
+        );
+        assert!(
+            err(&[
+                "--hardware",
+                "odrive",
+                "--can",
+                "slcan:/dev/ttyACM0",
+                "--hw-config",
+                f
+            ])
+            .contains("needs --robot")
+        );
+        assert!(
+            err(&["--can", "slcan:/dev/ttyACM0"]).contains("are for --hardware odrive or cia402")
+        );
+        let e = err(&[
+            "--hardware",
+            "cia402",
+            "--can",
+            "socketcan:can0",
+            "--hw-config",
+            f,
+            "--robot",
+            "r",
+            "--mount",
+            "0,0,0",
+        ]);
+        assert!(e.contains("[drive] node_id: must be 1 to 127"), "{e}");
+        let ok = Args::try_parse_from([
+            "wheel-agent",
+            "--id",
+            "w1",
+            "--robot",
+            "r",
+            "--mount",
+            "0,0,0",
+            "--hardware",
+            "odrive",
+            "--can",
+            "slcan:/dev/ttyACM0@500000",
+            "--hw-config",
+            f,
+        ])
+        .unwrap()
+        .to_config()
+        .unwrap();
+        let crate::HardwareKind::Can(setup) = ok.hardware else {
+            panic!("{:?}", ok.hardware)
+        };
+        assert_eq!(setup.bus.to_string(), "slcan:/dev/ttyACM0@500000");
+        assert_eq!(setup.modules.steer.zero_offset, Some(0.5));
+        assert!(Args::try_parse_from(["wheel-agent", "--id", "w1", "--can", "usb0"]).is_err());
+        let _ = std::fs::remove_file(&file);
     }
 }

@@ -78,6 +78,12 @@ pub struct ControlOutput {
     pub steer_error: f64,
     /// The setpoint has expired (or none has arrived): holding.
     pub holding: bool,
+    /// Steering-rate feed-forward of the target, rad/s (the setpoint's;
+    /// 0 while holding).
+    pub steer_ff_rate: f64,
+    /// The steering position for hardware with its own position loop:
+    /// the target, or `None` while the steering is failed or passive.
+    pub steer_position: Option<f64>,
 }
 
 /// Why a setpoint was not taken.
@@ -296,6 +302,8 @@ impl LocalController {
             target_angle: target,
             steer_error: err,
             holding,
+            steer_ff_rate: ff_rate,
+            steer_position: (!(failures.steer_failed || self.limits.passive)).then_some(target),
         }
     }
 
@@ -373,6 +381,8 @@ impl LocalController {
     /// The output as an actuator command.
     pub fn command(out: &ControlOutput, seq: u64, now: f64) -> ActuatorCommand {
         ActuatorCommand {
+            steer_ff_rate: out.steer_ff_rate,
+            steer_target: out.steer_position,
             seq,
             stamp: now,
             steer_rate: out.steer_rate,

@@ -471,6 +471,7 @@ impl WheelCore {
             out.push(WheelAction::PublishState {
                 robot,
                 state: WheelState {
+                    hw_ignored: s.ignored,
                     instance: self.cfg.instance,
                     seq: self.state_seq,
                     stamp: now,

@@ -15,10 +15,16 @@
 //! - [`detect`] — the module's own failure detectors (steering tracking,
 //!   drive stall, drive runaway, sensor dropout): threshold + persistence,
 //!   pure, time passed in.
-//! - [`hardware`] — the `Hardware` trait, the ideal actuator model and the
-//!   simulator's interface over Zenoh.
+//! - [`hardware`] — the `Hardware` trait, the ideal actuator model, the
+//!   simulator's interface over Zenoh, and motor controllers on CAN
+//!   ([`hardware::can`]: the module's two axes and their unit conversion,
+//!   pure; the bus thread and the SocketCAN / slcan transports, the only
+//!   blocking I/O here).
 //! - [`agent`] — the Zenoh shell: `run(config, session, shutdown)`.
 //! - [`args`] — the command line.
+//!
+//! Must never import the CLI (`newheel-cli`), the body agent or the
+//! simulator; the protocols themselves live in `newheel-can`.
 
 pub mod agent;
 pub mod args;

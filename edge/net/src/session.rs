@@ -172,8 +172,8 @@ pub async fn listening_locators(session: &Session) -> Result<Vec<String>, NetErr
 
 /// The shell of every agent binary: with a `config` (or the error that
 /// made one impossible, which exits 1 before any network), opens the
-/// session from `args`, runs `agent(config, session, shutdown)` with Ctrl-C
-/// as the shutdown, closes the session, and maps the outcome to an exit
+/// session from `args`, runs `agent(config, session, shutdown)` with SIGINT
+/// (Ctrl-C) or SIGTERM as the shutdown, closes the session, and maps the outcome to an exit
 /// code (errors are printed with their causes, prefixed by `name`).
 pub async fn run_agent<C, F, Fut>(
     name: &str,
@@ -190,9 +190,7 @@ where
         let session = open_session(args)
             .await
             .map_err(|e| anyhow::Error::new(e).context("opening the Zenoh session"))?;
-        let shutdown = Box::pin(async {
-            let _ = tokio::signal::ctrl_c().await;
-        });
+        let shutdown = Box::pin(interrupted());
         let result = agent(config, session.clone(), shutdown).await;
         let _ = session.close().await;
         result
@@ -205,6 +203,24 @@ where
             std::process::ExitCode::from(1)
         }
     }
+}
+
+/// Resolves on SIGINT (Ctrl-C) or SIGTERM (what `kill` and service
+/// managers send): an agent's shutdown, so that it can leave cleanly (a
+/// wheel idles its motors first).
+pub async fn interrupted() {
+    #[cfg(unix)]
+    {
+        use tokio::signal::unix::{SignalKind, signal};
+        if let Ok(mut term) = signal(SignalKind::terminate()) {
+            tokio::select! {
+                _ = tokio::signal::ctrl_c() => {}
+                _ = term.recv() => {}
+            }
+            return;
+        }
+    }
+    let _ = tokio::signal::ctrl_c().await;
 }
 
 /// Subscribes to the liveliness tokens under `key`, with history (tokens

@@ -147,6 +147,7 @@ pub fn setpoints() -> Vec<WheelSetpoint> {
 
 pub fn states() -> Vec<WheelState> {
     vec![WheelState {
+        hw_ignored: 0,
         instance: InstanceId(42),
         seq: 9,
         stamp: 3.5,
@@ -261,6 +262,8 @@ pub fn statuses() -> Vec<RobotStatus> {
 
 pub fn actuator_commands() -> Vec<ActuatorCommand> {
     vec![ActuatorCommand {
+        steer_ff_rate: 0.0,
+        steer_target: None,
         seq: 77,
         stamp: 0.5,
         steer_rate: -0.3,
@@ -271,6 +274,7 @@ pub fn actuator_commands() -> Vec<ActuatorCommand> {
 
 pub fn sensor_readings() -> Vec<SensorReading> {
     vec![SensorReading {
+        ignored: 0,
         seq: 78,
         stamp: 0.51,
         steer_angle: 0.2,

@@ -83,6 +83,7 @@ impl Hardware for IdealHardware {
         self.advance(now);
         self.seq += 1;
         SensorReading {
+            ignored: 0,
             seq: self.seq,
             stamp: now,
             steer_angle: self.angle,

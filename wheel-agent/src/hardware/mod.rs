@@ -1,7 +1,9 @@
 //! The hardware behind a wheel agent: a trait, the built-in ideal
-//! actuator model (`--hardware ideal`) and the simulator's interface over
-//! Zenoh (`--hardware sim`).
+//! actuator model (`--hardware ideal`), the simulator's interface over
+//! Zenoh (`--hardware sim`), and motor controllers on a CAN bus
+//! (`--hardware odrive|cia402`, [`can`]).
 
+pub mod can;
 mod ideal;
 mod sim;
 
