@@ -38,6 +38,7 @@ pub mod hardware;
 pub mod ids;
 pub mod keys;
 pub mod record;
+pub mod ros2;
 pub mod sim;
 pub mod status;
 pub mod wheel;
