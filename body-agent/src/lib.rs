@@ -23,6 +23,9 @@
 //!   body does about a failure, however it was found.
 //! - [`commands`] — operator commands, validated before anything changes.
 //! - [`status`] — the robot's status.
+//! - [`ros`] — the ROS 2 face's translation, pure: status and model to
+//!   odom, tf, joint_states and diagnostics; a ROS `cmd_vel` to a drive
+//!   command (its Zenoh shell, issue 16, is still to come).
 //! - [`agent`] — the Zenoh shell: `run(config, session, shutdown)`, a
 //!   merged event stream and one `perform` per action; [`wiring`] declares
 //!   what it listens on.
@@ -40,6 +43,7 @@ pub mod event;
 pub mod faults;
 pub mod intent;
 pub mod reconfig;
+pub mod ros;
 pub mod roster;
 pub mod status;
 pub mod wiring;
