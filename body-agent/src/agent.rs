@@ -26,6 +26,8 @@ pub struct BodyAgentConfig {
     pub core: BodyConfig,
     /// How long to look for another body of the same robot at start.
     pub duplicate_probe: Duration,
+    /// The ROS 2 face (`--ros2`), if on.
+    pub ros: Option<crate::ros_shell::RosConfig>,
 }
 
 impl BodyAgentConfig {
@@ -35,6 +37,7 @@ impl BodyAgentConfig {
         BodyAgentConfig {
             core,
             duplicate_probe: Duration::from_millis(300),
+            ros: None,
         }
     }
 }
@@ -102,6 +105,10 @@ pub async fn run(
         queries: HashMap::new(),
         next_query: 0,
     };
+    let mut ros = match &config.ros {
+        Some(cfg) => Some(crate::ros_shell::RosShell::declare(&shell.session, cfg.clone()).await?),
+        None => None,
+    };
     tokio::pin!(shutdown);
     loop {
         // One input: the timers drain the states first, so the core sees
@@ -117,15 +124,31 @@ pub async fn run(
                 Some(d) => vec![(clock.now(), BodyEvent::CmdVel(d))],
                 None => vec![],
             },
+            _ = ros_cmd_vel(ros.as_ref()) => match ros.as_mut().and_then(|r| r.drive_command(&core)) {
+                Some(d) => vec![(clock.now(), BodyEvent::CmdVel(d))],
+                None => vec![],
+            },
         };
+        let ticked = events.iter().any(|(_, e)| matches!(e, BodyEvent::Tick));
         for (t, ev) in events {
             core.handle(t, ev, &mut actions);
         }
         for action in actions.drain(..) {
             shell.perform(&config.core, action).await?;
         }
+        if ticked && let Some(r) = ros.as_mut() {
+            r.tick(&core, clock.now());
+        }
     }
     Ok(())
+}
+
+/// Resolves when the ROS face has a new `cmd_vel`; never without one.
+async fn ros_cmd_vel(ros: Option<&crate::ros_shell::RosShell>) {
+    match ros {
+        Some(r) => r.cmd_vel.wake.notified().await,
+        None => std::future::pending().await,
+    }
 }
 
 impl Shell {

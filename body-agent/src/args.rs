@@ -66,6 +66,21 @@ pub struct Args {
     /// still acted on.
     #[arg(long)]
     pub no_detect: bool,
+    /// Appear in the ROS 2 graph as node `newheel_body`, on rmw_zenoh's
+    /// wire format (no ROS installation needed): cmd_vel (Twist and
+    /// TwistStamped) in; odom, tf, tf_static, joint_states,
+    /// robot_description and /diagnostics out.
+    #[arg(long)]
+    pub ros2: bool,
+    /// The ROS node's namespace (default: /<robot>).
+    #[arg(long, value_name = "NS", requires = "ros2")]
+    pub ros_namespace: Option<String>,
+    /// The ROS domain (default: $ROS_DOMAIN_ID, else 0), 0 to 232.
+    #[arg(long, value_name = "ID", env = "ROS_DOMAIN_ID", default_value_t = 0)]
+    pub ros_domain: u32,
+    /// Prefixed to every ROS frame id (for robots sharing one /tf).
+    #[arg(long, value_name = "PREFIX", default_value = "", requires = "ros2")]
+    pub ros_frame_prefix: String,
     /// Zenoh connection.
     #[command(flatten)]
     pub zenoh: ZenohArgs,
@@ -120,7 +135,45 @@ impl Args {
                 .with_context(|| format!("reading {}", path.display()))?;
             core.body = model.body().clone();
         }
-        Ok(BodyAgentConfig::new(core, newheel_net::random_instance()))
+        let mut cfg = BodyAgentConfig::new(core, newheel_net::random_instance());
+        cfg.ros = self.ros_config()?;
+        Ok(cfg)
+    }
+
+    /// The ROS face's settings, checked; `None` without `--ros2`.
+    fn ros_config(&self) -> Result<Option<crate::ros_shell::RosConfig>> {
+        if !self.ros2 {
+            return Ok(None);
+        }
+        anyhow::ensure!(
+            self.ros_domain <= 232,
+            "--ros-domain must be 0 to 232, got {}",
+            self.ros_domain
+        );
+        let namespace = self
+            .ros_namespace
+            .clone()
+            .unwrap_or_else(|| format!("/{}", self.robot));
+        let valid = |s: &str| {
+            s.chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '/')
+        };
+        anyhow::ensure!(
+            namespace.starts_with('/') && valid(&namespace) && !namespace.contains("//"),
+            "--ros-namespace must be an absolute ROS namespace (/ and letters, digits, _), got {namespace:?}"
+        );
+        anyhow::ensure!(
+            valid(&self.ros_frame_prefix),
+            "--ros-frame-prefix may hold letters, digits, _ and /, got {:?}",
+            self.ros_frame_prefix
+        );
+        Ok(Some(crate::ros_shell::RosConfig {
+            domain: self.ros_domain,
+            names: crate::ros::RosNames {
+                namespace,
+                frame_prefix: self.ros_frame_prefix.clone(),
+            },
+        }))
     }
 }
 

@@ -8,7 +8,7 @@
 //! no restart. Any Zenoh peer can command it and query its status.
 //!
 //! Layout: a pure state machine ([`core`]) of four owned parts, and a thin
-//! Zenoh shell. Everything but [`agent`], [`wiring`] and [`args`] is
+//! Zenoh shell. Everything but [`agent`], [`wiring`], [`ros_shell`] and [`args`] is
 //! synchronous with time passed in and must never import zenoh or tokio.
 //! - [`event`] — [`BodyEvent`] in, [`BodyAction`] out.
 //! - [`config`] — [`BodyConfig`], the tuning.
@@ -25,7 +25,8 @@
 //! - [`status`] — the robot's status.
 //! - [`ros`] — the ROS 2 face's translation, pure: status and model to
 //!   odom, tf, joint_states and diagnostics; a ROS `cmd_vel` to a drive
-//!   command (its Zenoh shell, issue 16, is still to come).
+//!   command; [`ros_shell`] is its Zenoh shell (`--ros2`): rmw_zenoh's
+//!   keys, graph tokens and attachments.
 //! - [`agent`] — the Zenoh shell: `run(config, session, shutdown)`, a
 //!   merged event stream and one `perform` per action; [`wiring`] declares
 //!   what it listens on.
@@ -44,6 +45,7 @@ pub mod faults;
 pub mod intent;
 pub mod reconfig;
 pub mod ros;
+pub mod ros_shell;
 pub mod roster;
 pub mod status;
 pub mod wiring;

@@ -90,6 +90,12 @@ pub struct DemoArgs {
     /// replay FILE --plot OUT.svg` plots it).
     #[arg(long, value_name = "FILE.mcap")]
     pub record: Option<PathBuf>,
+    /// Also put the robot in the ROS 2 graph (the body agent's `--ros2`:
+    /// node `newheel_body` in namespace /<robot>, domain $ROS_DOMAIN_ID or
+    /// 0, on rmw_zenoh's wire format; run `ros2 topic list` with
+    /// `RMW_IMPLEMENTATION=rmw_zenoh_cpp` against the same router).
+    #[arg(long)]
+    pub ros2: bool,
 }
 
 /// `sim-agent run`.
@@ -140,6 +146,12 @@ pub struct RunArgs {
     /// Distributed mode: where the simulator listens.
     #[arg(long, default_value = "tcp/127.0.0.1:7447")]
     pub listen: String,
+    /// Distributed mode: also put the robot in the ROS 2 graph (the body agent's `--ros2`:
+    /// node `newheel_body` in namespace /<robot>, domain $ROS_DOMAIN_ID or
+    /// 0, on rmw_zenoh's wire format; run `ros2 topic list` with
+    /// `RMW_IMPLEMENTATION=rmw_zenoh_cpp` against the same router).
+    #[arg(long)]
+    pub ros2: bool,
 }
 
 fn parse_detectors(s: &str) -> Result<Detectors, String> {
@@ -297,6 +309,7 @@ fn distributed(
     listen: &str,
     narrate: bool,
     record: Option<&PathBuf>,
+    ros2: bool,
 ) -> Result<(RunResult, crate::trace::Trace)> {
     let rt = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
@@ -306,6 +319,7 @@ fn distributed(
         listen: listen.to_owned(),
         narrate,
         record: record.cloned(),
+        ros2,
     };
     rt.block_on(async {
         tokio::select! {
@@ -385,7 +399,7 @@ fn serve(args: &ServeArgs) -> Result<ExitCode> {
 fn demo(args: &DemoArgs) -> Result<ExitCode> {
     let s = Scenario::load("field-sequence")?;
     eprintln!("newheel demo: {}", s.description);
-    let (result, trace) = distributed(&s, &args.listen, true, args.record.as_ref())?;
+    let (result, trace) = distributed(&s, &args.listen, true, args.record.as_ref(), args.ros2)?;
     output(&result, &trace, Some(&args.plot), args.json)
 }
 
@@ -417,7 +431,13 @@ fn run(args: &RunArgs) -> Result<ExitCode> {
         p.failures.extend(args.fail.iter().cloned());
     }
     if !args.fast {
-        let (result, trace) = distributed(&s, &args.listen, !args.json, args.record.as_ref())?;
+        let (result, trace) = distributed(
+            &s,
+            &args.listen,
+            !args.json,
+            args.record.as_ref(),
+            args.ros2,
+        )?;
         return output(&result, &trace, args.plot.as_ref(), args.json);
     }
     let tty = std::io::stderr().is_terminal();

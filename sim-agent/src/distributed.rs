@@ -39,6 +39,8 @@ pub struct Options {
     /// Record the robot over Zenoh into this MCAP file (as `newheel
     /// record` does), from before discovery to the end of the run.
     pub record: Option<std::path::PathBuf>,
+    /// Give the body agent its ROS 2 face (`body-agent --ros2`).
+    pub ros2: bool,
 }
 
 struct Agents {
@@ -96,7 +98,7 @@ pub async fn run_distributed(scenario: &Scenario, opts: &Options) -> Result<(Run
         sessions: Vec::new(),
     };
     let started = agents
-        .start(scenario, &model, &world, &hub, &endpoint, &stop_rx)
+        .start(scenario, &model, &world, &hub, &endpoint, opts.ros2)
         .await;
     let driven = match started {
         Ok(()) => drive(scenario, opts, &model, &world, &hub).await,
@@ -199,8 +201,9 @@ impl Agents {
         world: &SharedWorld,
         hub: &Session,
         endpoint: &str,
-        stop_rx: &watch::Receiver<bool>,
+        ros2: bool,
     ) -> Result<()> {
+        let stop_rx = &self.stop.subscribe();
         let (w, s, rx) = (world.clone(), hub.clone(), stop_rx.clone());
         self.tasks.push(tokio::spawn(async move {
             server::serve(w, s, 1e-3, stopped(rx)).await
@@ -218,7 +221,12 @@ impl Agents {
         if !scenario.detectors.body() {
             core.detection = None;
         }
-        let cfg = BodyAgentConfig::new(core, random_instance());
+        let mut cfg = BodyAgentConfig::new(core, random_instance());
+        if ros2 {
+            cfg.ros = Some(newheel_body_agent::ros_shell::RosConfig::for_robot(
+                model.id(),
+            ));
+        }
         let s = open_session(&peer_args).await?;
         self.sessions.push(s.clone());
         let rx = stop_rx.clone();

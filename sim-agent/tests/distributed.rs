@@ -16,6 +16,8 @@ async fn omni_4_distributed_ends_where_fast_mode_does() {
         listen: "tcp/127.0.0.1:0".to_owned(),
         narrate: false,
         record: Some(std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("omni-4-dist.mcap")),
+        // The ROS face rides along: it must not change the run.
+        ros2: true,
     };
     let (dist, trace) = tokio::time::timeout(
         std::time::Duration::from_secs(90),
@@ -70,6 +72,7 @@ async fn a_silent_drive_failure_is_detected_over_zenoh_and_the_robot_still_arriv
         listen: "tcp/127.0.0.1:0".to_owned(),
         narrate: false,
         record: None,
+        ros2: false,
     };
     let (dist, _) = tokio::time::timeout(
         std::time::Duration::from_secs(120),

@@ -191,8 +191,16 @@ pub fn spawn_body_on(session: Session, robot: &str) -> Agent {
     )
 }
 
+/// Starts a body agent with its full configuration (e.g. the ROS face).
+pub async fn spawn_body_agent(hub: &Hub, cfg: BodyAgentConfig) -> Agent {
+    spawn_agent_config_on(hub.peer().await, cfg)
+}
+
 fn spawn_body_config_on(session: Session, body: BodyConfig) -> Agent {
-    let cfg = BodyAgentConfig::new(body, random_instance());
+    spawn_agent_config_on(session, BodyAgentConfig::new(body, random_instance()))
+}
+
+fn spawn_agent_config_on(session: Session, cfg: BodyAgentConfig) -> Agent {
     spawn_on(session, move |session, rx| async move {
         newheel_body_agent::run(cfg, session, async {
             let _ = rx.await;

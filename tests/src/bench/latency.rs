@@ -13,6 +13,11 @@
 //! relay too (as the wheel states reach the body). Commands to the two
 //! alternate, so drift on this shared machine hits both alike.
 //!
+//! A third path, also in the same run: the same twist as a ROS 2
+//! `geometry_msgs/Twist` on `/lat/cmd_vel` in rmw_zenoh's wire format (CDR
+//! and the attachment) through the body's ROS face; `ros_ratio` is its
+//! median over the native path's.
+//!
 //! The body is tuned without acceleration limits so the first setpoint
 //! after a command carries the commanded speed exactly, which identifies
 //! it.
@@ -28,7 +33,7 @@ use zenoh::Session;
 use zenoh::qos::{CongestionControl, Priority};
 
 use super::{Figure, Goal, Size, Sub, progress, quantile, subscribe};
-use crate::net::{Agent, Hub, spawn_body_with, spawn_wheel};
+use crate::net::{Agent, Hub, spawn_body_agent, spawn_wheel};
 
 const ROBOT: &str = "lat";
 const MOUNTS: [(f64, f64); 4] = [(0.3, 0.3), (-0.3, 0.3), (-0.3, -0.3), (0.3, -0.3)];
@@ -59,7 +64,9 @@ async fn start_robot(hub: &Hub, probe: &Session) -> Result<Robot> {
     body.max_accel = 1e9;
     body.max_yaw_accel = 1e9;
     body.cmd_vel_timeout = 1e6;
-    let mut agents = vec![spawn_body_with(hub, body).await];
+    let mut cfg = newheel_body_agent::BodyAgentConfig::new(body, newheel_net::random_instance());
+    cfg.ros = Some(newheel_body_agent::ros_shell::RosConfig::for_robot(&robot));
+    let mut agents = vec![spawn_body_agent(hub, cfg).await];
     for (k, (x, y)) in MOUNTS.iter().enumerate() {
         agents.push(spawn_wheel(hub, &format!("w{}", k + 1), ROBOT, (*x, *y, 0.0)).await);
     }
@@ -88,8 +95,74 @@ async fn next_seen(r: &Robot) -> Option<Seen> {
     }
 }
 
+/// How a command reaches the body.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Path {
+    /// `newheel/<robot>/cmd_vel`, postcard.
+    Native,
+    /// `/<robot>/cmd_vel` as rmw_zenoh carries a ROS Twist.
+    Ros,
+}
+
+/// Puts a forward twist of `speed` m/s on `path`.
+async fn put_twist(probe: &Session, r: &Robot, speed: f64, path: Path, seq: i64) -> Result<()> {
+    use newheel_schemas::ros2::{self, msg};
+    let (key, payload, encoding, attachment) = match path {
+        Path::Native => {
+            let cmd = DriveCommand {
+                vx: speed,
+                vy: 0.0,
+                wz: 0.0,
+                duration: None,
+            };
+            let (payload, encoding) = encode_payload(&cmd, WireFormat::Postcard)?;
+            (keys::cmd_vel(&r.robot), payload, Some(encoding), None)
+        }
+        Path::Ros => {
+            let twist = msg::Twist {
+                linear: msg::Vector3 {
+                    x: speed,
+                    y: 0.0,
+                    z: 0.0,
+                },
+                angular: msg::Vector3::default(),
+            };
+            let att = ros2::Attachment {
+                sequence: seq,
+                source_time_ns: 1,
+                gid: [1; 16],
+            };
+            let key = ros2::data_key(0, &format!("/{}/cmd_vel", r.robot), &ros2::types::TWIST);
+            let payload = zenoh::bytes::ZBytes::from(ros2::encode(&twist)?);
+            (key, payload, None, Some(att.to_bytes().to_vec()))
+        }
+    };
+    let mut put = probe
+        .put(key, payload)
+        .priority(Priority::RealTime)
+        .express(true);
+    if let Some(e) = encoding {
+        put = put.encoding(e);
+    }
+    if let Some(a) = attachment {
+        put = put.attachment(a);
+    }
+    put.await.map_err(anyhow::Error::from_boxed)
+}
+
 /// One command through the agents; the latency, ms.
 async fn agents_once(probe: &Session, r: &Robot, speed: f64) -> Result<f64> {
+    agents_once_on(probe, r, speed, Path::Native, 0).await
+}
+
+/// One command through the agents on `path`; the latency, ms.
+async fn agents_once_on(
+    probe: &Session,
+    r: &Robot,
+    speed: f64,
+    path: Path,
+    seq: i64,
+) -> Result<f64> {
     // Drain what is queued (periodic setpoints and states).
     while r.setpoints.try_recv().ok().flatten().is_some() {}
     let mut applied_seq: HashMap<String, u64> = HashMap::new();
@@ -98,21 +171,8 @@ async fn agents_once(probe: &Session, r: &Robot, speed: f64) -> Result<f64> {
             applied_seq.insert(wheel_of(s.key_expr().as_str()), st.setpoint_seq);
         }
     }
-    let cmd = DriveCommand {
-        vx: speed,
-        vy: 0.0,
-        wz: 0.0,
-        duration: None,
-    };
-    let (payload, encoding) = encode_payload(&cmd, WireFormat::Postcard)?;
     let t0 = Instant::now();
-    probe
-        .put(keys::cmd_vel(&r.robot), payload)
-        .encoding(encoding)
-        .priority(Priority::RealTime)
-        .express(true)
-        .await
-        .map_err(anyhow::Error::from_boxed)?;
+    put_twist(probe, r, speed, path, seq).await?;
     let mut target: HashMap<String, u64> = HashMap::new();
     let deadline = t0 + PER_COMMAND;
     loop {
@@ -280,6 +340,7 @@ pub async fn run(size: Size) -> Result<Vec<Figure>> {
         &format!("{n} commands each through the agents and the raw chain"),
     );
     let mut ours = Vec::with_capacity(n);
+    let mut ros = Vec::with_capacity(n);
     let mut raw = Vec::with_capacity(n);
     // A command not through within PER_COMMAND counts as lost (both paths
     // put with congestion control `Drop`, as control data should).
@@ -293,6 +354,15 @@ pub async fn run(size: Size) -> Result<Vec<Figure>> {
         match chain_once(&probe, &chain, i as u64).await {
             Ok(ms) => raw.push(ms),
             Err(_) => raw_lost += 1,
+        }
+        // Past the body's 2 ms spacing of command-driven ticks, so the ROS
+        // twist is not held back by the native one just before it; and a
+        // different speed, so that its first setpoint is told apart.
+        tokio::time::sleep(Duration::from_millis(3)).await;
+        if let Ok(ms) =
+            agents_once_on(&probe, &robot, speed + 0.0005, Path::Ros, i as i64 + 1).await
+        {
+            ros.push(ms);
         }
         // A pause off the control grid, so commands land at every phase
         // of the body's 20 ms tick.
@@ -323,5 +393,13 @@ pub async fn run(size: Size) -> Result<Vec<Figure>> {
             goal,
         ));
     }
+    out.push(Figure::with_baseline(
+        "latency",
+        "ros_p50_ms",
+        quantile(&ros, 0.5),
+        "ms",
+        Some(quantile(&ours, 0.5)),
+        Goal::None,
+    ));
     Ok(out)
 }
