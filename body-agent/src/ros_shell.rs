@@ -144,6 +144,7 @@ pub struct RosShell {
     last_diag: Option<(Instant, String)>,
     /// Refusals logged so far, and when last.
     logged: (u64, f64),
+    last_tick: Option<f64>,
 }
 
 impl std::fmt::Debug for RosShell {
@@ -230,6 +231,7 @@ impl RosShell {
             last_model: None,
             last_diag: None,
             logged: (0, f64::NEG_INFINITY),
+            last_tick: None,
         })
     }
 
@@ -249,6 +251,15 @@ impl RosShell {
     /// behind is dropped (newest wins), except that a new description is
     /// offered again on the next tick.
     pub fn tick(&mut self, core: &BodyCore, now: f64) {
+        // At most the control rate: the extra ticks a cmd_vel flood
+        // causes (every 2 ms) do not multiply the ROS traffic.
+        if self
+            .last_tick
+            .is_some_and(|t| now - t < MIN_PUBLISH_PERIOD_S)
+        {
+            return;
+        }
+        self.last_tick = Some(now);
         let st = core.status(now);
         let s = stamp();
         let mut batch = vec![
@@ -306,6 +317,11 @@ impl RosShell {
         Some(d)
     }
 }
+
+/// The shortest time between two publications of odom, tf and
+/// joint_states, s (about 50 Hz, the control rate, with some slack for
+/// the tick's jitter).
+const MIN_PUBLISH_PERIOD_S: f64 = 0.018;
 
 /// Batches in flight to the publisher task.
 const OUT_BATCHES: usize = 4;
