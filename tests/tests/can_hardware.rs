@@ -187,17 +187,25 @@ async fn an_odrive_module_over_slcan_reads_its_encoders_fails_announced_and_idle
         )
         .await
     ));
-    let (_, st, _) = next_state(&states, "w1 rolling at 0.2 m/s", |w, st| {
-        w == "w1" && (st.speed - 0.2).abs() < 0.003
-    })
-    .await;
-    let (motor_vel, steer_pos) = line.with(|a| (a.devices[0].motion().1, a.devices[1].motion().0));
-    // The emulated motor's velocity, back through the gear and the radius.
-    let rim = motor_vel / DRIVE_GEAR * std::f64::consts::TAU * radius();
-    assert!(
-        (rim - 0.2).abs() < 0.01,
-        "motor {motor_vel} rev/s is {rim} m/s at the rim, want 0.2"
-    );
+    // Settled: the wheel's reported speed and the emulated motor's
+    // velocity, back through the gear and the radius, both at 0.2 m/s
+    // (during the run-up the drive loop overshoots, so one sample of
+    // either is not enough).
+    let deadline = Instant::now() + STEP;
+    let (st, steer_pos) = loop {
+        let (_, st, _) = next_state(&states, "a w1 state", |w, _| w == "w1").await;
+        let (motor_vel, steer_pos) =
+            line.with(|a| (a.devices[0].motion().1, a.devices[1].motion().0));
+        let rim = motor_vel / DRIVE_GEAR * std::f64::consts::TAU * radius();
+        if (st.speed - 0.2).abs() < 0.005 && (rim - 0.2).abs() < 0.005 {
+            break (st, steer_pos);
+        }
+        assert!(
+            Instant::now() < deadline,
+            "never settled at 0.2 m/s: state {} m/s, motor {motor_vel} rev/s = {rim} m/s",
+            st.speed
+        );
+    };
     let heading = std::f64::consts::TAU * (steer_pos - ZERO_OFFSET) / STEER_GEAR;
     assert!(
         (st.heading - heading).abs() < 0.01,
