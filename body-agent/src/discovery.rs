@@ -321,6 +321,7 @@ mod tests {
         assert_eq!(d.lost(0.07).len(), 1);
         assert!(d.lost(0.2).is_empty(), "once");
         let st = WheelState {
+            yaw_rate: None,
             hw_ignored: 0,
             instance: InstanceId(7),
             seq: 1,

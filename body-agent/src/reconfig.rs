@@ -109,6 +109,12 @@ impl Reconfig {
         self.odom.pose
     }
 
+    /// Covariance of the odometry pose: xx, xy, xθ, yy, yθ, θθ (m², m·rad,
+    /// rad²).
+    pub fn pose_covariance(&self) -> [f64; 6] {
+        [0.0; 6]
+    }
+
     /// The measured twist.
     pub fn measured(&self) -> Twist2 {
         self.measured

@@ -78,6 +78,8 @@ impl BodyCore {
             ejected,
             faults: self.faults.faults().cloned().collect(),
             refused: self.faults.refused(),
+            front: solution.and_then(|s| s.front_frame()),
+            pose_covariance: self.reconfig.pose_covariance(),
         }
     }
 }

@@ -38,6 +38,9 @@ pub const DRIVE_FORCE_LIMIT_N: Range = Range::new(0.1, MAX_FORCE_N);
 pub const RADIUS_M: Range = Range::new(0.005, 2.0);
 /// Mass of one module, kg.
 pub const MODULE_MASS_KG: Range = Range::new(0.01, 1_000.0);
+/// Radius of a tyre's contact patch, m (a stiff wheel on rock to a wide
+/// tyre on sand).
+pub const PATCH_RADIUS_M: Range = Range::new(0.001, 0.5);
 /// Mass of a body without its modules, kg.
 pub const BODY_MASS_KG: Range = Range::new(0.01, 100_000.0);
 /// A wheel's state period, s: 1 kHz to 1 Hz.

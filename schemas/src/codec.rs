@@ -181,6 +181,8 @@ mod regression_skip_serializing_if_breaks_postcard {
             }));
         }
         let status = RobotStatus {
+            pose_covariance: [0.0; 6],
+            front: None,
             protocol: crate::PROTOCOL_VERSION,
             robot: RobotId::new("r").unwrap(),
             t: 1.0,

@@ -32,6 +32,10 @@ pub enum Detector {
     /// Body side: the wheel's measured heading stays away from its target
     /// and does not move towards it. Value: the heading error, rad.
     HeadingTracking,
+    /// Body side: a module's gyro disagrees with the consensus of the
+    /// others (it is outvoted and left out of the odometry). Value: its
+    /// smoothed deviation from the median, rad/s.
+    GyroConsensus,
 }
 
 impl Detector {
@@ -44,6 +48,7 @@ impl Detector {
             Detector::SensorDropout => "sensor_dropout",
             Detector::FkResidual => "fk_residual",
             Detector::HeadingTracking => "heading_tracking",
+            Detector::GyroConsensus => "gyro_consensus",
         }
     }
 
@@ -55,6 +60,7 @@ impl Detector {
             Detector::DriveRunaway => "m/s",
             Detector::SensorDropout => "s",
             Detector::HeadingTracking => "rad",
+            Detector::GyroConsensus => "rad/s",
         }
     }
 }

@@ -71,6 +71,10 @@ pub struct SensorReading {
     /// Messages from the hardware's bus ignored since start: malformed,
     /// wrong length, unknown id, another node's (0 without a bus).
     pub ignored: u64,
+    /// Yaw rate from the module's gyro, rad/s, about the vertical: the
+    /// gyro rides on the steering link, so this is the body's yaw rate
+    /// plus the steering rate. `None` without a gyro.
+    pub gyro_z: Option<f64>,
 }
 
 impl Validate for Coupling {
@@ -138,6 +142,10 @@ impl Validate for SensorReading {
             MAX_SPEED_MPS,
             "m/s",
         )?;
-        nan_or("sensors.current", self.current, MAX_CURRENT_A, "A")
+        nan_or("sensors.current", self.current, MAX_CURRENT_A, "A")?;
+        match self.gyro_z {
+            Some(w) => nan_or("sensors.gyro_z", w, MAX_RATE_RADPS, "rad/s"),
+            None => Ok(()),
+        }
     }
 }

@@ -55,7 +55,7 @@ pub use hardware::{ActuatorCommand, Coupling, FaultBits, SensorReading};
 pub use ids::{IdError, InstanceId, RobotId, WheelId};
 pub use record::{ModeChange, Odometry};
 pub use sim::{SimReply, SimRequest};
-pub use status::{Fault, Refusals, RobotStatus, WheelStatus};
+pub use status::{Fault, FrontFrame, Refusals, RobotStatus, WheelStatus};
 pub use wheel::{FailureFlags, FailureKind, WheelInfo, WheelLimits, WheelSetpoint, WheelState};
 
 /// The wire protocol version. Bumped on any incompatible change to a
@@ -68,4 +68,7 @@ pub use wheel::{FailureFlags, FailureKind, WheelInfo, WheelLimits, WheelSetpoint
 /// 4: actuator commands carry a steering target and its feed-forward (for
 /// controllers with their own position loop), readings and states count
 /// the hardware bus's ignored messages.
-pub const PROTOCOL_VERSION: u16 = 4;
+/// 5: module limits carry the tyre's contact-patch radius, readings a gyro
+/// and states the body yaw rate it implies, the status its front frame
+/// and the pose covariance.
+pub const PROTOCOL_VERSION: u16 = 5;

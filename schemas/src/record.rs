@@ -265,6 +265,8 @@ mod tests {
     fn schemas_list_every_top_level_field() {
         let pose = Pose2::default();
         let status = RobotStatus {
+            pose_covariance: [0.0; 6],
+            front: None,
             protocol: PROTOCOL_VERSION,
             robot: RobotId::new("r1").unwrap(),
             t: 0.0,
@@ -304,6 +306,7 @@ mod tests {
             serde_json::to_value(sp).unwrap(),
         );
         let st = WheelState {
+            yaw_rate: None,
             hw_ignored: 0,
             instance: InstanceId(1),
             seq: 1,

@@ -125,6 +125,28 @@ pub struct RobotStatus {
     pub faults: Vec<Fault>,
     /// What the body refused from the network.
     pub refused: Refusals,
+    /// The front frame commands are read in while a stuck steering
+    /// relocates the front (Ackermann, tricycle and dead-drag modes about
+    /// a stuck wheel, paper V-B); `None` in the body frame.
+    pub front: Option<FrontFrame>,
+    /// Covariance of `pose` (x, y, θ), row-major upper triangle: xx, xy,
+    /// xθ, yy, yθ, θθ, in m², m·rad and rad².
+    pub pose_covariance: [f64; 6],
+}
+
+/// The relocated front of a constrained mode (paper V-B, Fig. 8): a
+/// command's `vx` moves `origin` along `heading`, its `vy` becomes yaw
+/// rate `vy / remap_radius`, and its `wz` is yaw rate as it is.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FrontFrame {
+    /// The new centre the front passes through, body frame, m.
+    pub origin: Vec2,
+    /// The front's heading, body frame, rad: parallel to the stuck wheel.
+    pub heading: f64,
+    /// The length that turns a lateral speed into a yaw rate, m: the
+    /// distance from `origin` to the farthest wheel, so a full-scale
+    /// lateral command spins that wheel at the full-scale speed.
+    pub remap_radius: f64,
 }
 
 impl WheelStatus {
@@ -162,6 +184,14 @@ impl Validate for RobotStatus {
         if let Some(p) = self.icr {
             bounds::finite("status.icr.x", p.x)?;
             bounds::finite("status.icr.y", p.y)?;
+        }
+        if let Some(f) = self.front {
+            f.origin.check("status.front.origin", bounds::MAX_ICR_M)?;
+            bounds::angle("status.front.heading", f.heading)?;
+            bounds::finite("status.front.remap_radius", f.remap_radius)?;
+        }
+        for v in self.pose_covariance {
+            bounds::finite("status.pose_covariance", v)?;
         }
         self.pose.check("status.pose")?;
         self.twist.check("status.twist")?;

@@ -34,11 +34,24 @@ pub struct WheelLimits {
     /// An unpowered caster: it has neither a drive nor a steering motor and
     /// swivels freely.
     pub passive: bool,
+    /// Radius of the tyre's contact patch, m, taken as a disc of uniform
+    /// pressure: a locked wheel pivoting in place resists with the scrub
+    /// torque μ·N·(2/3)·`patch_radius`.
+    #[serde(default = "default_patch_radius")]
+    pub patch_radius: f64,
+}
+
+/// The default contact-patch radius, m: a 0.1 m rubber tyre on firm
+/// ground (a patch about 40 mm across).
+pub const DEFAULT_PATCH_RADIUS_M: f64 = 0.02;
+
+fn default_patch_radius() -> f64 {
+    DEFAULT_PATCH_RADIUS_M
 }
 
 impl Default for WheelLimits {
     /// A NeWheel-sized module: 0.1 m radius, 1 m/s, 2 m/s², 2π rad/s steering,
-    /// continuous rotation, 40 N, 3 kg, powered.
+    /// continuous rotation, 40 N, 3 kg, powered, a 20 mm contact patch.
     fn default() -> Self {
         WheelLimits {
             radius: 0.1,
@@ -49,6 +62,7 @@ impl Default for WheelLimits {
             max_drive_force: 40.0,
             mass: 3.0,
             passive: false,
+            patch_radius: DEFAULT_PATCH_RADIUS_M,
         }
     }
 }
@@ -220,6 +234,10 @@ pub struct WheelState {
     /// Messages the module's hardware bus ignored since start (malformed,
     /// wrong length, unknown id, another node's); 0 without a bus.
     pub hw_ignored: u64,
+    /// The body's yaw rate the module's gyro implies, rad/s: the gyro sits
+    /// on the steering link, so it reads the body's yaw rate plus the
+    /// steering rate, which the encoder knows. `None` without a gyro.
+    pub yaw_rate: Option<f64>,
 }
 
 impl WheelLimits {
@@ -240,6 +258,7 @@ impl WheelLimits {
         )?;
         DRIVE_FORCE_LIMIT_N.check(&path(prefix, "max_drive_force"), self.max_drive_force, "N")?;
         MODULE_MASS_KG.check(&path(prefix, "mass"), self.mass, "kg")?;
+        bounds::PATCH_RADIUS_M.check(&path(prefix, "patch_radius"), self.patch_radius, "m")?;
         if let Some([lo, hi]) = self.steer_limits {
             let field = path(prefix, "steer_limits");
             bounds::angle(&field, lo)?;
@@ -320,6 +339,9 @@ impl Validate for WheelState {
             "rad/s",
         )?;
         bounds::magnitude("state.current", self.current, MAX_CURRENT_A, "A")?;
+        if let Some(w) = self.yaw_rate {
+            bounds::magnitude("state.yaw_rate", w, MAX_RATE_RADPS, "rad/s")?;
+        }
         self.failures.check("state.failures")
     }
 }

@@ -220,7 +220,8 @@ impl FastSim {
     fn control(&mut self, r: usize) {
         let t = self.t;
         for k in 0..self.robots[r].cores.wheels.len() {
-            let mut s = self.robots[r].physics.modules[k].sensors(t);
+            let omega = self.robots[r].physics.omega;
+            let mut s = self.robots[r].physics.modules[k].sensors(t, omega);
             if let Some((noise, rng)) = &mut self.noise {
                 noise.apply(&mut s, rng);
             }

@@ -123,6 +123,8 @@ pub struct Module {
     pub drive_force: f64,
     /// Mechanical energy spent by its drive motor so far, J.
     pub energy: f64,
+    /// Its yaw-rate gyro, on the steering link.
+    pub gyro: Gyro,
     seq: u64,
     impulse: Vector2<f64>,
 }
@@ -130,6 +132,7 @@ pub struct Module {
 impl Module {
     /// A healthy module at `mount`, straight ahead.
     pub fn new(id: WheelId, limits: WheelLimits, mount: Mount) -> Self {
+        let gyro = Gyro::new(GyroModel::default(), gyro::module_seed(id.as_str(), 0));
         Module {
             id,
             limits,
@@ -145,6 +148,7 @@ impl Module {
             force: Vector2::zeros(),
             drive_force: 0.0,
             energy: 0.0,
+            gyro,
             seq: 0,
             impulse: Vector2::zeros(),
         }
@@ -173,10 +177,13 @@ impl Module {
         }
     }
 
-    /// What its sensors read at time `t`.
-    pub fn sensors(&mut self, t: f64) -> SensorReading {
+    /// What its sensors read at time `t` on a body turning at
+    /// `body_yaw_rate` rad/s.
+    pub fn sensors(&mut self, t: f64, body_yaw_rate: f64) -> SensorReading {
         self.seq += 1;
+        let gyro_z = self.gyro.read(t, body_yaw_rate + self.steer_rate);
         SensorReading {
+            gyro_z: Some(gyro_z),
             ignored: 0,
             seq: self.seq,
             stamp: t,
@@ -321,8 +328,10 @@ impl Robot {
     }
 }
 
+pub mod gyro;
 mod step;
 
+pub use gyro::{Gyro, GyroModel};
 pub use step::step;
 
 #[cfg(test)]

@@ -533,6 +533,7 @@ fn forged_state_lockout_far_jumps_are_refused_and_the_real_stream_goes_on() {
     let before = w.cores.body.refused().states;
     for _ in 0..3 {
         let forged = newheel_schemas::WheelState {
+            yaw_rate: None,
             hw_ignored: 0,
             instance: inst,
             seq: 1 << 63,

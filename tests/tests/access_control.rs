@@ -238,6 +238,7 @@ async fn only_the_operator_commands_through_the_secured_router() {
     // wheel-w0 pretends to be w1.
     let w0 = client(&dir, &endpoint, "wheel-w0").await;
     let lie = WheelState {
+        yaw_rate: None,
         hw_ignored: 0,
         instance: InstanceId(0x0bad),
         seq: 1,

@@ -151,6 +151,7 @@ async fn forged_state_lockout_the_wheel_stays_online_and_followed() {
     let (_body, _wheels) = robot(&hub, &obs, &[]).await;
     let w1 = token_instance(&obs, &format!("newheel/{R}/wheel/w1/alive/*")).await;
     let forged = WheelState {
+        yaw_rate: None,
         hw_ignored: 0,
         instance: w1,
         seq: 1 << 63,
@@ -286,6 +287,7 @@ async fn nan_state_is_dropped_counted_and_never_marks_a_wheel_online() {
     let key = keys::wheel_state(&r(), &w("w1"));
     for k in 0..50u64 {
         let nan = WheelState {
+            yaw_rate: None,
             hw_ignored: 0,
             instance: w1,
             seq: 1_000_000 + k,

@@ -78,6 +78,10 @@ pub struct Args {
     /// Module mass, kg.
     #[arg(long, default_value_t = WheelLimits::default().mass)]
     pub mass: f64,
+    /// Radius of the tyre's contact patch, m: the body's drag strategy
+    /// takes a locked wheel's scrub torque as μ·N·(2/3)·patch radius.
+    #[arg(long, default_value_t = WheelLimits::default().patch_radius)]
+    pub patch_radius: f64,
     /// An unpowered caster (no drive, no steering motor).
     #[arg(long)]
     pub passive: bool,
@@ -144,6 +148,7 @@ impl Args {
             max_drive_force: self.max_drive_force,
             mass: self.mass,
             passive: self.passive,
+            patch_radius: self.patch_radius,
         };
         // The same ranges the body checks on the wire.
         limits.check("").map_err(|e| e.map_field(bounds::flag))?;

@@ -484,6 +484,12 @@ impl WheelCore {
                     failures: self.failures,
                     info_rev: self.info_rev,
                     refused: self.refused,
+                    // The gyro rides on the steering link: it reads the
+                    // body's yaw rate plus the steering rate.
+                    yaw_rate: s
+                        .gyro_z
+                        .map(|g| g - s.steer_rate)
+                        .filter(|w| w.is_finite()),
                 },
             });
         }

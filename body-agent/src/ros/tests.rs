@@ -43,6 +43,8 @@ fn status() -> RobotStatus {
         residual: 0.0,
     };
     RobotStatus {
+        pose_covariance: [0.0; 6],
+        front: None,
         protocol: newheel_schemas::PROTOCOL_VERSION,
         robot: RobotId::new("r1").unwrap(),
         instance: newheel_schemas::InstanceId(1),

@@ -57,6 +57,10 @@ pub struct WheelDescription {
     /// An unpowered caster.
     #[serde(default)]
     pub passive: bool,
+    /// Radius of the tyre's contact patch, m (the locked-wheel scrub
+    /// torque is μ·N·(2/3)·patch_radius); 0.02 m when absent.
+    #[serde(default = "defaults::patch_radius")]
+    pub patch_radius: f64,
     /// The steering motor has failed.
     #[serde(default)]
     pub steer_failed: bool,
@@ -84,6 +88,9 @@ mod defaults {
     }
     pub fn module_mass() -> f64 {
         WheelLimits::default().mass
+    }
+    pub fn patch_radius() -> f64 {
+        WheelLimits::default().patch_radius
     }
     pub fn body_mass() -> f64 {
         newheel_core::model::BodyParams::default().mass
@@ -174,6 +181,7 @@ impl WheelDescription {
                 max_drive_force: self.max_drive_force,
                 mass: self.mass,
                 passive: self.passive,
+                patch_radius: self.patch_radius,
             },
             failures: FailureFlags {
                 steer_failed: self.steer_failed,
@@ -198,6 +206,7 @@ impl WheelDescription {
             max_drive_force: w.limits.max_drive_force,
             mass: w.limits.mass,
             passive: w.limits.passive,
+            patch_radius: w.limits.patch_radius,
             steer_failed: w.failures.steer_failed,
             steer_angle: w.failures.steer_angle,
             drive_failed: w.failures.drive_failed,

@@ -84,6 +84,12 @@ pub fn sample_status(id: &str) -> RobotStatus {
             theta: 3.14,
         }),
         goal_reached: false,
+        front: Some(newheel_schemas::FrontFrame {
+            origin: newheel_schemas::Vec2 { x: -0.3, y: 0.0 },
+            heading: 0.0,
+            remap_radius: 0.6,
+        }),
+        pose_covariance: [1e-4, 0.0, 0.0, 1e-4, 0.0, 1e-5],
         wheels: ["w1", "w2", "w3"]
             .iter()
             .enumerate()

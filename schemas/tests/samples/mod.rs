@@ -147,6 +147,7 @@ pub fn setpoints() -> Vec<WheelSetpoint> {
 
 pub fn states() -> Vec<WheelState> {
     vec![WheelState {
+        yaw_rate: Some(0.1),
         hw_ignored: 0,
         instance: InstanceId(42),
         seq: 9,
@@ -197,6 +198,8 @@ pub fn statuses() -> Vec<RobotStatus> {
         faults: vec![],
         instance: InstanceId(11),
         refused: Refusals::default(),
+        front: None,
+        pose_covariance: [0.0; 6],
     };
     let full = RobotStatus {
         t: 12.5,
@@ -274,6 +277,7 @@ pub fn actuator_commands() -> Vec<ActuatorCommand> {
 
 pub fn sensor_readings() -> Vec<SensorReading> {
     vec![SensorReading {
+        gyro_z: Some(0.05),
         ignored: 0,
         seq: 78,
         stamp: 0.51,

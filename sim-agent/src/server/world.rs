@@ -249,8 +249,9 @@ impl World {
         if now >= schedule.next_sensors {
             schedule.next_sensors = now + 0.01;
             for r in self.robots.iter_mut() {
+                let omega = r.omega;
                 for m in r.modules.iter_mut() {
-                    out.sensors.push((m.id.clone(), m.sensors(now)));
+                    out.sensors.push((m.id.clone(), m.sensors(now, omega)));
                 }
             }
         }

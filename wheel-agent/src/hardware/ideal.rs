@@ -91,6 +91,8 @@ impl Hardware for IdealHardware {
             wheel_speed: self.speed,
             current: self.cmd.drive_force.abs() * self.limits.radius / 0.1,
             faults: self.faults,
+            // Ideal hardware has no body around it to turn.
+            gyro_z: None,
         }
     }
 

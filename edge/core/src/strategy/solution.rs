@@ -416,6 +416,25 @@ fn best_drag_motion(
 }
 
 impl ModeSolution {
+    /// The relocated front commands are read in, in the line modes
+    /// (Ackermann, tricycle, diff and dead drag: the ICR on one axle
+    /// line); `None` where commands are in the body frame.
+    pub fn front_frame(&self) -> Option<newheel_schemas::FrontFrame> {
+        match self.feasible.shape() {
+            Feasible::Line { .. } if !matches!(self.mode, MotionMode::Immobile) => {
+                Some(newheel_schemas::FrontFrame {
+                    origin: Vec2 {
+                        x: self.centre.x,
+                        y: self.centre.y,
+                    },
+                    heading: self.front,
+                    remap_radius: self.remap_radius,
+                })
+            }
+            _ => None,
+        }
+    }
+
     /// Feasible DOF (0 when nothing can drive).
     pub fn dof(&self) -> u8 {
         if matches!(self.mode, MotionMode::Immobile) {

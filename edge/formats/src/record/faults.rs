@@ -72,6 +72,8 @@ mod tests {
 
     fn sample() -> RobotStatus {
         RobotStatus {
+            pose_covariance: [0.0; 6],
+            front: None,
             protocol: newheel_schemas::PROTOCOL_VERSION,
             robot: RobotId::new("r1").unwrap(),
             instance: InstanceId(0x2a),

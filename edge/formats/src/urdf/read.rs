@@ -226,6 +226,7 @@ fn wheel_from(robot: &Robot, steer: &Joint, prefix: &str) -> Result<Wheel, UrdfE
         },
         mass,
         passive,
+        patch_radius: defaults.patch_radius,
     };
     Ok(Wheel {
         id,

@@ -193,6 +193,9 @@ impl ModuleAxes {
                 steer: faulted(self.steer.state()),
                 drive: faulted(self.drive.state()),
             },
+            // Motor controllers carry no IMU; a module with one reads it
+            // beside the bus.
+            gyro_z: None,
             ignored: self.ignored,
         }
     }
