@@ -259,6 +259,26 @@ impl BodyCore {
                 format!("refusing to eject {wheel}: it is the robot's last wheel"),
             ));
         }
+        // A body that would tip without the wheel keeps it (issue 17).
+        if let Some(model) = self.reconfig.control().map(|c| c.model())
+            && model.index_of(wheel).is_some()
+            && let Err(unstable) = newheel_core::stability::check_ejection(
+                model,
+                wheel,
+                newheel_core::stability::STABILITY_MARGIN_M,
+            )
+        {
+            self.log_fault(
+                Some(wheel.clone()),
+                None,
+                format!("ejection refused: {unstable}"),
+            );
+            return Err(CommandReply::error(
+                ErrorCode::Infeasible,
+                format!("refusing: {unstable}; it is kept and dragged"),
+            ));
+        }
+        let roster = self.discovery.roster_mut();
         if let Some(e) = roster.get_mut(wheel) {
             e.ejected = true;
         }

@@ -384,6 +384,18 @@ impl BodyCore {
                 }
                 out.push(BodyAction::Log(summary));
                 self.detect.reset(self.model().map_or(0, RobotModel::len));
+                // Each reconfiguration says which ejections it refused
+                // because the robot would tip, and what it does instead.
+                let refused: Vec<(WheelId, String)> = self.solution().map_or_else(Vec::new, |s| {
+                    s.eject_refused
+                        .iter()
+                        .map(|u| (u.wheel.clone(), format!("ejection refused: {u}; mode {}", s.mode.as_str())))
+                        .collect()
+                });
+                for (wheel, why) in refused {
+                    out.push(BodyAction::Warn(format!("{wheel}: {why}")));
+                    self.log_fault(Some(wheel), None, why);
+                }
                 if self.solution().is_some_and(|s| s.dof() == 0) {
                     self.abandon_motion();
                 }

@@ -219,6 +219,7 @@ fn table(r: &RunResult) -> String {
         eject_recommended: r.eject_recommended.clone(),
         ejected: r.ejected.clone(),
         detections: r.detections.clone(),
+        tipped: r.tipped,
     };
     for p in r.phases.iter().flatten() {
         phase_row(&mut o, &p.name, p);

@@ -335,13 +335,17 @@ impl<'a> PhaseRun<'a> {
             note(d.t - self.t0, Note::Detected(d));
         }
         self.detections_told = self.detections_told.max(found.len());
-        let (pose, sample) = world.with_robot(|r| {
+        let (pose, sample, tipped) = world.with_robot(|r| {
             let s = (now >= self.next_sample - 1e-9).then(|| {
                 self.forces.record(r);
                 sample_of(now, r, view.odom, view.mode)
             });
-            (r.pose, s)
+            (r.pose, s, r.tipped)
         });
+        if tipped {
+            // A robot on its side goes nowhere: the phase ends, failed.
+            return true;
+        }
         self.path += (pose.x - self.last_pose.x).hypot(pose.y - self.last_pose.y);
         self.last_pose = pose;
         if let Some(s) = sample {
@@ -371,17 +375,19 @@ impl<'a> PhaseRun<'a> {
             .into_iter()
             .map(|d| detection_result(&d, self.t0, self.phase))
             .collect();
-        let (final_pose, energy1, wheels, ejected) = world.with_robot(|r| {
+        let (final_pose, energy1, wheels, ejected, tipped) = world.with_robot(|r| {
             let ejected: Vec<String> = detached(r)
                 .into_iter()
                 .filter(|id| !self.ejected_before.contains(id))
                 .collect();
-            (r.pose, energy(r), self.forces.wheels(r), ejected)
+            (r.pose, energy(r), self.forces.wheels(r), ejected, r.tipped)
         });
         let err = pose_error(final_pose, self.goal);
         let result = PhaseResult {
             name: self.phase.name.clone(),
-            reached: self.reached_at.is_some()
+            tipped,
+            reached: !tipped
+                && self.reached_at.is_some()
                 && err.position_m <= REACH_POSITION_M
                 && err.heading_rad <= REACH_HEADING_RAD,
             time_s: self.reached_at.unwrap_or(world.now() - self.t0),

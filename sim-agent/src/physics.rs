@@ -4,11 +4,20 @@
 //! Each step:
 //! 1. **Actuators.** Steering rate follows its command through a first-order
 //!    response within the rate limit (a failed steering motor holds its
-//!    angle); the drive rim speed follows its command first-order within the
-//!    acceleration limit (a failed drive locks the wheel).
+//!    angle). The drive is a **torque-limited speed servo** with the
+//!    command's force feed-forward: motor force
+//!    `F_m = F_ff + K·(v_cmd − v_rim)`, capped at the module's force limit,
+//!    on a rim of reflected inertia [`ROTOR_MASS_KG`]; the tyre passes
+//!    `F_c = c·(v_rim − v_ground)` to the ground (slip damping). Solved
+//!    implicitly per step, servo and tyre are one soft constraint on the
+//!    contact, so the drive force follows the plan's feed-forward and the
+//!    speed loop only corrects (a failed drive locks the wheel).
 //! 2. **Loads.** The normal load on each attached wheel is the static
 //!    distribution over the layout (minimum-norm force and moment balance),
 //!    with the centre of mass shifted by the slope's pull at its height.
+//!    When that centre leaves the support polygon of the contacts (two
+//!    wheels are a line: it always does) the robot **tips**: the flag
+//!    latches and the robot stops moving.
 //! 3. **External forces.** Gravity along the slope and rolling resistance
 //!    `c_rr·N` against each rolling wheel's motion.
 //! 4. **Contacts**, solved as velocity constraints with accumulated,
@@ -52,6 +61,13 @@ pub const CORNERING_STIFFNESS: f64 = 10.0;
 /// disagree by a few mm/s (as they do while steering at a standstill) then
 /// cost a few newtons, not the friction limit.
 pub const LONGITUDINAL_DAMPING: f64 = 100.0;
+/// The drive servo's speed gain, as the speed error, m/s, at which it
+/// asks for its whole force limit: a torque-limited speed loop, gain
+/// `max_drive_force / SERVO_SPEED_BAND_MPS` N per m/s.
+pub const SERVO_SPEED_BAND_MPS: f64 = 0.1;
+/// Reflected inertia of a module's rotor, gearbox and wheel at the rim,
+/// kg (J / r²).
+pub const ROTOR_MASS_KG: f64 = 0.3;
 /// Below this contact speed, m/s, the slip angle is taken against it (the
 /// lateral force becomes a stiff damper instead of dividing by zero).
 pub const SLIP_SPEED_FLOOR: f64 = 0.05;
@@ -227,6 +243,10 @@ pub struct Robot {
     /// Normal loads of the attached modules on level ground, cached: they
     /// change only when a module comes or goes.
     level_loads: Option<Vec<f64>>,
+    /// The robot has tipped over: its centre of mass (shifted by a slope's
+    /// pull) left the support polygon of its contacts. It latches, and a
+    /// tipped robot no longer moves.
+    pub tipped: bool,
 }
 
 impl Robot {
@@ -255,6 +275,7 @@ impl Robot {
             velocity: Vector2::zeros(),
             omega: 0.0,
             level_loads: None,
+            tipped: false,
             modules: model
                 .wheels()
                 .iter()

@@ -36,6 +36,13 @@ pub struct WheelForces {
     pub peak_force_n: f64,
     /// Mean horizontal contact force while the robot moved, N.
     pub mean_force_n: f64,
+    /// Mean drive-force feed-forward the body planned for it while the
+    /// robot moved (its share of a dragged wheel's load, eqs. 15-16, as it
+    /// reached the motor), N, along the wheel.
+    pub planned_force_n: f64,
+    /// Mean longitudinal contact force it made while the robot moved, N,
+    /// along the wheel: compare with `planned_force_n`.
+    pub longitudinal_force_n: f64,
 }
 
 /// One automatic failure detection during a run.
@@ -90,6 +97,9 @@ pub struct PhaseResult {
     pub ejected: Vec<String>,
     /// Failures detected during the phase.
     pub detections: Vec<DetectionResult>,
+    /// The robot tipped over (its centre of mass left the support
+    /// polygon): the phase failed.
+    pub tipped: bool,
 }
 
 /// A whole run.
@@ -124,6 +134,8 @@ pub struct RunResult {
     pub ejected: Vec<String>,
     /// Failures detected, over all phases (times from each phase's start).
     pub detections: Vec<DetectionResult>,
+    /// The robot tipped over in some phase.
+    pub tipped: bool,
     /// Per phase, for multi-phase scenarios.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub phases: Option<Vec<PhaseResult>>,
@@ -207,6 +219,8 @@ pub fn pose_error(p: Pose2, g: Pose2) -> PoseError {
 pub struct ForceStats {
     peak: Vec<f64>,
     sum: Vec<f64>,
+    planned: Vec<f64>,
+    longitudinal: Vec<f64>,
     n: Vec<u64>,
 }
 
@@ -216,6 +230,8 @@ impl ForceStats {
         ForceStats {
             peak: vec![0.0; n],
             sum: vec![0.0; n],
+            planned: vec![0.0; n],
+            longitudinal: vec![0.0; n],
             n: vec![0; n],
         }
     }
@@ -229,6 +245,8 @@ impl ForceStats {
                 self.peak[k] = self.peak[k].max(f);
                 if moving {
                     self.sum[k] += f;
+                    self.planned[k] += m.cmd.drive_force;
+                    self.longitudinal[k] += m.drive_force;
                     self.n[k] += 1;
                 }
             }
@@ -242,14 +260,21 @@ impl ForceStats {
             .iter()
             .enumerate()
             .filter(|(k, m)| self.peak[*k] > 0.0 || (m.attached && m.drives()))
-            .map(|(k, m)| WheelForces {
-                id: m.id.to_string(),
-                peak_force_n: self.peak[k],
-                mean_force_n: if self.n[k] > 0 {
-                    self.sum[k] / self.n[k] as f64
-                } else {
-                    0.0
-                },
+            .map(|(k, m)| {
+                let mean = |v: &[f64]| {
+                    if self.n[k] > 0 {
+                        v[k] / self.n[k] as f64
+                    } else {
+                        0.0
+                    }
+                };
+                WheelForces {
+                    id: m.id.to_string(),
+                    peak_force_n: self.peak[k],
+                    mean_force_n: mean(&self.sum),
+                    planned_force_n: mean(&self.planned),
+                    longitudinal_force_n: mean(&self.longitudinal),
+                }
             })
             .collect()
     }
@@ -300,10 +325,15 @@ pub fn combine(
             .filter(|w| &w.id == id)
             .collect();
         if !of.is_empty() {
+            let mean = |f: &dyn Fn(&WheelForces) -> f64| {
+                of.iter().map(|w| f(w)).sum::<f64>() / of.len() as f64
+            };
             wheels.push(WheelForces {
                 id: id.clone(),
                 peak_force_n: of.iter().map(|w| w.peak_force_n).fold(0.0, f64::max),
-                mean_force_n: of.iter().map(|w| w.mean_force_n).sum::<f64>() / of.len() as f64,
+                mean_force_n: mean(&|w| w.mean_force_n),
+                planned_force_n: mean(&|w| w.planned_force_n),
+                longitudinal_force_n: mean(&|w| w.longitudinal_force_n),
             });
         }
     }
@@ -332,6 +362,7 @@ pub fn combine(
             .flat_map(|p| p.detections.iter().cloned())
             .collect(),
         scenario: scenario.to_owned(),
+        tipped: results.iter().any(|p| p.tipped),
         reached: results.iter().all(|p| p.reached),
         time_s: total(&|p| p.time_s),
         final_pose: last.final_pose,

@@ -25,6 +25,8 @@
 //! - [`tick`] — one control tick (mode projection → IK → feed-forward →
 //!   per-wheel targets, and FK) as the body runs it.
 //! - [`refusals`] — rate-limited reporting of refused network input.
+//! - [`stability`] — the support polygon and the static-stability margin
+//!   that gates every ejection.
 //!
 //! The wheel's local controller and detectors, and the agents' state
 //! machines, are pure too; they live in their agents' crates.
@@ -36,5 +38,6 @@ pub mod model;
 pub mod modes;
 pub mod planner;
 pub mod refusals;
+pub mod stability;
 pub mod strategy;
 pub mod tick;

@@ -8,8 +8,8 @@ use newheel_core::geom::{unit, wrap_angle};
 use newheel_core::model::GRAVITY;
 
 use super::{
-    CORNERING_STIFFNESS, DRIVE_TAU, ITERATIONS, LONGITUDINAL_DAMPING, Module, Robot,
-    SLIP_SPEED_FLOOR, STEER_TAU,
+    CORNERING_STIFFNESS, ITERATIONS, LONGITUDINAL_DAMPING, Module, ROTOR_MASS_KG, Robot,
+    SERVO_SPEED_BAND_MPS, SLIP_SPEED_FLOOR, STEER_TAU,
 };
 use crate::terrain::Terrain;
 
@@ -66,7 +66,14 @@ struct Contact {
     drives: bool,
     /// Locked wheel: inverse effective-mass matrix.
     kinv: Matrix2<f64>,
-    /// Rolling wheel: longitudinal compliance and 1 / (kl + γl).
+    /// Rolling wheel: the servo's and tyre's implicit terms (`a`, `b` of
+    /// v_rim⁺ = (a + c·v) / b), the tyre's slip damping `c`, N per m/s,
+    /// the contact speed the pair drives towards, m/s, and its
+    /// longitudinal compliance and 1 / (kl + γl).
+    servo_a: f64,
+    servo_b: f64,
+    tyre_c: f64,
+    v_target: f64,
     gamma_l: f64,
     inv_l: f64,
     /// Rolling wheel: lateral compliance and 1 / (kt + γ).
@@ -113,6 +120,11 @@ impl Motion {
 
 /// Advances `robot` on `terrain` by `dt` s.
 pub fn step(robot: &mut Robot, terrain: &Terrain, dt: f64) {
+    if robot.tipped {
+        robot.velocity = Vector2::zeros();
+        robot.omega = 0.0;
+        return;
+    }
     let (mass, cog, inertia) = robot.mass_properties();
     let theta = robot.pose.theta;
     // One sine and cosine of the heading for every rotation of the step.
@@ -161,6 +173,12 @@ pub fn step(robot: &mut Robot, terrain: &Terrain, dt: f64) {
         let m = &mut robot.modules[c.k];
         m.force = (c.along * m.impulse.x + c.across * m.impulse.y) / dt;
         m.drive_force = m.impulse.x / dt;
+        if c.drives {
+            // The rim after the step: the servo's implicit solve at the
+            // contact's final speed.
+            let v = body.at(c.r).dot(&c.along);
+            m.rim_speed = (c.servo_a + c.tyre_c * v) / c.servo_b;
+        }
         if m.drives() {
             m.energy += (m.drive_force * m.rim_speed).max(0.0) * dt;
         }
@@ -195,12 +213,7 @@ fn actuate(m: &mut Module, dt: f64) {
             None => m.steer = wrap_angle(m.steer),
         }
     }
-    if m.drives() {
-        let want = m.cmd.drive_speed.clamp(-lim.max_speed, lim.max_speed);
-        let dv = ((want - m.rim_speed) * (dt / DRIVE_TAU).min(1.0))
-            .clamp(-lim.max_accel * dt, lim.max_accel * dt);
-        m.rim_speed += dv;
-    } else {
+    if !m.drives() {
         m.rim_speed = 0.0;
     }
 }
@@ -220,6 +233,16 @@ fn support_loads(
     match (&robot.level_loads, terrain.slope == 0.0) {
         (Some(cached), true) if cached.len() == pos.len() => cached.clone(),
         _ => {
+            let all: Vec<Vector2<f64>> = robot
+                .modules
+                .iter()
+                .filter(|m| m.attached)
+                .map(|m| Vector2::new(m.mount.x, m.mount.y))
+                .collect();
+            let hull = newheel_core::stability::convex_hull(&all);
+            if newheel_core::stability::signed_margin(&hull, eff_cog) < 1e-6 {
+                robot.tipped = true;
+            }
             let mut ld = Vec::new();
             loads(&pos, eff_cog, weight, &mut ld);
             if terrain.slope == 0.0 {
@@ -274,7 +297,20 @@ fn contact(
     let kt = across.dot(&(kmat * across));
     let damping = CORNERING_STIFFNESS * m.load / vc.norm().max(SLIP_SPEED_FLOOR);
     let gamma = 1.0 / (damping * dt).max(1e-12);
-    let gamma_l = 1.0 / (LONGITUDINAL_DAMPING * m.load * dt).max(1e-12);
+    // Servo and tyre in series, implicit in the rim speed:
+    // m_r (v⁺ − v)/dt = F_ff + K (v_cmd − v⁺) − c (v⁺ − v_ground) gives
+    // v⁺ = (a + c·v_ground) / b, so the tyre force c (v⁺ − v_ground) is a
+    // soft constraint towards a / (b − c) with damping c (b − c) / b.
+    let tyre_c = (LONGITUDINAL_DAMPING * m.load).max(1e-9);
+    let gain = m.limits.max_drive_force / SERVO_SPEED_BAND_MPS;
+    let v_cmd = m.cmd.drive_speed.clamp(-m.limits.max_speed, m.limits.max_speed);
+    let ff = m.cmd.drive_force.clamp(-m.limits.max_drive_force, m.limits.max_drive_force);
+    let inertia = ROTOR_MASS_KG / dt;
+    let servo_a = inertia * m.rim_speed + ff + gain * v_cmd;
+    let servo_b = inertia + gain + tyre_c;
+    let v_target = servo_a / (servo_b - tyre_c);
+    let c_eff = tyre_c * (servo_b - tyre_c) / servo_b;
+    let gamma_l = 1.0 / (c_eff * dt).max(1e-12);
     let cap = ground.mu * m.load * dt;
     Some(Contact {
         k,
@@ -282,6 +318,10 @@ fn contact(
         along,
         across,
         drives,
+        servo_a,
+        servo_b,
+        tyre_c,
+        v_target,
         kinv: if drives {
             Matrix2::zeros()
         } else {
@@ -309,7 +349,7 @@ fn solve_contacts(modules: &mut [Module], contacts: &[Contact], body: &mut Motio
             let old = m.impulse;
             let acc = if c.drives {
                 // Along and across: soft, the tyre's slip stiffnesses.
-                let dl = (m.rim_speed - vc.dot(&c.along) - c.gamma_l * old.x) * c.inv_l;
+                let dl = (c.v_target - vc.dot(&c.along) - c.gamma_l * old.x) * c.inv_l;
                 let dlat = -(vc.dot(&c.across) + c.gamma * old.y) * c.inv_t;
                 let mut acc = old + Vector2::new(dl, dlat);
                 acc.x = acc.x.clamp(-c.fmax, c.fmax);

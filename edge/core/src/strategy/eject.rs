@@ -1,7 +1,11 @@
 //! Ejection: which failed wheel has become a liability, and why (paper
 //! VI). A wheel is recommended for ejection when keeping it leaves the robot
 //! fewer than 2 DOF, or when dragging it needs more than [`EJECT_MARGIN`]
-//! of what a functional wheel can push.
+//! of what a functional wheel can push — and only when the robot still
+//! stands without it ([`crate::stability`]): an ejection that would leave
+//! the centre of mass within [`STABILITY_MARGIN_M`] of the support
+//! polygon's edge is refused, and the wheel is kept (dragged, or the robot
+//! stops and asks when it cannot be dragged).
 
 use newheel_schemas::{ModeRequest, WheelId};
 
@@ -9,6 +13,19 @@ use super::drag::TerrainParams;
 use super::solution::{DragPlan, ModeError, actuator_rows, mode_line, stuck_constraints};
 use crate::model::RobotModel;
 use crate::modes::{FeasibleSet, LineConstraint};
+use crate::stability::{STABILITY_MARGIN_M, Unstable, check_ejection};
+
+/// What the strategy advises about ejections.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub(super) struct EjectAdvice {
+    /// Wheels to eject, with the reason.
+    pub eject: Vec<(WheelId, EjectReason)>,
+    /// Ejections the strategy would have advised but the robot would tip.
+    pub refused: Vec<Unstable>,
+    /// A kept wheel needs more drag force than the functional wheels have:
+    /// the robot stops and waits for an operator.
+    pub stop: bool,
+}
 
 /// A dragged wheel is a liability once dragging it needs more than this
 /// share of what the weakest functional wheel can give: the rest is the
@@ -60,30 +77,39 @@ pub(super) fn recommend_ejections(
     dof: u8,
     drag: Option<&DragPlan>,
     notes: &mut Vec<String>,
-) -> Vec<(WheelId, EjectReason)> {
-    let mut eject = Vec::new();
-    if dof < 2
-        && let Some((id, without)) = best_ejection(model, req, terrain)
-    {
-        notes.push(format!(
-            "eject {id}: it leaves {dof} DOF; without it {without}"
-        ));
-        eject.push((
-            id,
-            EjectReason::Immobilises {
-                dof,
-                dof_without: without,
-            },
-        ));
+) -> EjectAdvice {
+    let mut advice = EjectAdvice::default();
+    if dof < 2 {
+        let (best, refused) = best_ejection(model, req, terrain);
+        match best {
+            Some((id, without)) => {
+                notes.push(format!("eject {id}: it leaves {dof} DOF; without it {without}"));
+                advice.eject.push((
+                    id,
+                    EjectReason::Immobilises {
+                        dof,
+                        dof_without: without,
+                    },
+                ));
+            }
+            None if !refused.is_empty() => {
+                for r in &refused {
+                    notes.push(format!("keep it: {r}; with {dof} DOF the robot stops and asks"));
+                }
+                advice.stop = true;
+            }
+            None => {}
+        }
+        advice.refused.extend(refused);
     }
     let Some(plan) = drag else {
-        return eject;
+        return advice;
     };
     // Translation is the motion the robot cannot do without; rotation can
     // always be made about the best centre.
     let needed = plan.peak_force_translate;
     if needed <= EJECT_MARGIN * plan.capacity {
-        return eject;
+        return advice;
     }
     // The heaviest dragged wheel is the liability.
     let heaviest = plan.dragged.iter().max_by(|&&a, &&b| {
@@ -91,14 +117,20 @@ pub(super) fn recommend_ejections(
         let lb = model.wheels()[b].limits.mass;
         la.total_cmp(&lb)
     });
-    if let Some(&i) = heaviest {
-        let id = model.wheels()[i].id.clone();
-        if !eject.iter().any(|(e, _)| e == &id) {
+    let Some(&i) = heaviest else {
+        return advice;
+    };
+    let id = model.wheels()[i].id.clone();
+    if advice.eject.iter().any(|(e, _)| e == &id) {
+        return advice;
+    }
+    match check_ejection(model, &id, STABILITY_MARGIN_M) {
+        Ok(_) => {
             notes.push(format!(
                 "eject {id}: dragging it needs {needed:.1} N per wheel; a functional wheel gives {:.1} N",
                 plan.capacity
             ));
-            eject.push((
+            advice.eject.push((
                 id,
                 EjectReason::TooMuchDrag {
                     needed,
@@ -106,21 +138,42 @@ pub(super) fn recommend_ejections(
                 },
             ));
         }
+        Err(unstable) => {
+            if needed <= plan.capacity {
+                notes.push(format!(
+                    "keep {id} and drag it ({needed:.1} N of {:.1} N per wheel): {unstable}",
+                    plan.capacity
+                ));
+            } else {
+                notes.push(format!(
+                    "keep {id}, but dragging it needs {needed:.1} N and a wheel gives {:.1} N: the robot stops and asks ({unstable})",
+                    plan.capacity
+                ));
+                advice.stop = true;
+            }
+            advice.refused.push(unstable);
+        }
     }
-    eject
+    advice
 }
 
-/// The failed wheel whose removal leaves the most DOF, and that DOF.
+/// The failed wheel whose removal leaves the most DOF, and that DOF,
+/// among those the robot stands without; and the ones it would not.
 fn best_ejection(
     model: &RobotModel,
     req: ModeRequest,
     terrain: TerrainParams,
-) -> Option<(WheelId, u8)> {
+) -> (Option<(WheelId, u8)>, Vec<Unstable>) {
     let mut best: Option<(WheelId, u8, bool)> = None;
+    let mut refused = Vec::new();
     for w in model.wheels().iter().filter(|w| w.failures.any()) {
         let Some(rest) = model.without(&w.id) else {
             continue;
         };
+        if let Err(e) = check_ejection(model, &w.id, STABILITY_MARGIN_M) {
+            refused.push(e);
+            continue;
+        }
         let Ok(sol) = solve_mode_without_ejection(&rest, req, terrain) else {
             continue;
         };
@@ -133,7 +186,7 @@ fn best_ejection(
             best = Some((w.id.clone(), sol, dead));
         }
     }
-    best.and_then(|(id, d, _)| (d > 0).then_some((id, d)))
+    (best.and_then(|(id, d, _)| (d > 0).then_some((id, d))), refused)
 }
 
 fn solve_mode_without_ejection(

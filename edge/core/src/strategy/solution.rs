@@ -9,7 +9,7 @@ use super::eject::{EjectReason, recommend_ejections};
 use super::loads::level_loads;
 use crate::geom::{twist_at_origin, unit, v2, wrap_angle};
 use crate::model::{RobotModel, Wheel};
-use crate::modes::{Feasible, FeasibleSet, LineConstraint, closest_on_axle, remap_lateral_to_yaw};
+use crate::modes::{Feasible, FeasibleSet, LineConstraint, closest_on_axle};
 
 /// How a configuration drags its failed wheels.
 #[derive(Debug, Clone, PartialEq)]
@@ -59,6 +59,9 @@ pub struct ModeSolution {
     pub drag: Option<DragPlan>,
     /// Wheels recommended for ejection, with the reason.
     pub eject: Vec<(WheelId, EjectReason)>,
+    /// Ejections the strategy would have advised but refused because the
+    /// robot would tip without the wheel (it is kept).
+    pub eject_refused: Vec<crate::stability::Unstable>,
     /// Why each decision was taken, for people.
     pub notes: Vec<String>,
 }
@@ -257,13 +260,39 @@ pub fn solve_mode(
     } else {
         Some(plan_drag(model, &dragged, &feasible, terrain, &mut notes))
     };
-    let eject = recommend_ejections(model, req, terrain, dof, drag.as_ref(), &mut notes);
-
+    let advice = recommend_ejections(model, req, terrain, dof, drag.as_ref(), &mut notes);
+    // Keeping a wheel the robot cannot carry and cannot drop: hold still
+    // and wait for an operator rather than strain or tip.
+    let mode = if advice.stop {
+        MotionMode::Immobile
+    } else {
+        mode
+    };
+    // Dead drag turns about the drag plan's centre on the axle line (the
+    // robust one, away from the locked wheel), not about the wheel itself.
+    let centre = match (&drag, mode, icr) {
+        (Some(plan), MotionMode::DeadDrag, None) => plan.rotation_centre,
+        _ => centre,
+    };
     let centre_reach = model
         .wheels()
         .iter()
         .map(|w| (w.position() - centre).norm())
         .fold(0.0, f64::max);
+    // The lateral-to-yaw length of the front frame: the reach from the
+    // centre, so a full-scale lateral command spins the farthest wheel at
+    // the full-scale speed and never past it.
+    let remap_radius = if matches!(shape, Feasible::Line { .. }) {
+        centre_reach.max(0.05)
+    } else {
+        radius
+    };
+    if matches!(shape, Feasible::Line { .. }) && !matches!(mode, MotionMode::Immobile) {
+        notes.push(format!(
+            "front frame: vx along {front:.3} rad through ({:.3}, {:.3}) m; vy becomes yaw rate vy / {remap_radius:.3} m",
+            centre.x, centre.y
+        ));
+    }
     Ok(ModeSolution {
         centre_reach,
         requested: req,
@@ -271,9 +300,10 @@ pub fn solve_mode(
         feasible,
         centre,
         front,
-        remap_radius: radius,
+        remap_radius,
         drag,
-        eject,
+        eject: advice.eject,
+        eject_refused: advice.refused,
         notes,
     })
 }
@@ -315,7 +345,15 @@ fn pick_mode(
                 _ if dead => MotionMode::DeadDrag,
                 _ => MotionMode::Ackermann,
             };
-            (mode, pivot, heading)
+            // A stuck wheel's line has two directions; the front is the
+            // one nearer the body's own forward, so "forward" stays
+            // forward for the operator. A forced mode's front is its own.
+            let front = match forced {
+                Some((_, h)) => h,
+                None if heading.cos() < -1e-9 => wrap_angle(heading + std::f64::consts::PI),
+                None => heading,
+            };
+            (mode, pivot, front)
         }
         Feasible::Translate { heading } => {
             (MotionMode::TranslateOnly, model.driven_centroid(), heading)
@@ -445,28 +483,28 @@ impl ModeSolution {
     }
 
     /// Turns an operator twist into the feasible body twist about the
-    /// origin. `(vx, vy)` of `cmd` is the velocity of `centre` (the mode's
-    /// centre if `None`). In the 2-DOF line modes the lateral component
-    /// becomes yaw rate (paper V-B); other modes project onto the feasible
-    /// set.
+    /// origin.
+    ///
+    /// - In the line modes (Ackermann, tricycle, diff and dead drag: the
+    ///   ICR on one axle line) the command is read in the **front frame**
+    ///   (paper V-B, Fig. 8): `vx` moves the mode's centre along the front
+    ///   (parallel to a stuck wheel), `vy` is remapped to yaw rate
+    ///   `vy / remap_radius`, and `wz` is yaw rate as it is, so
+    ///   ω = wz + vy / L. A pure forward command turns nothing, and a
+    ///   positive `wz` alone never turns the robot the other way. `centre`
+    ///   is ignored: the centre is on the axle line.
+    /// - In the other modes `(vx, vy)` of `cmd` is the body-frame velocity
+    ///   of `centre` (the mode's centre if `None`), projected onto the
+    ///   feasible set.
     pub fn command_twist(&self, cmd: Twist2, centre: Option<Vector2<f64>>) -> Twist2 {
-        let c = centre.unwrap_or(self.centre);
-        let at_origin = twist_at_origin(cmd, c);
+        if matches!(self.mode, MotionMode::Immobile) {
+            return Twist2::ZERO;
+        }
         match self.feasible.shape() {
-            Feasible::Line { point, heading } if !matches!(self.mode, MotionMode::Immobile) => {
+            Feasible::Line { point, heading } => {
                 let pivot = closest_on_axle(point, heading, self.centre);
-                // Velocity of the pivot under the requested twist.
-                let v = crate::geom::point_velocity(at_origin, pivot);
-                let (fwd, w) = remap_lateral_to_yaw(
-                    Twist2 {
-                        vx: v.x,
-                        vy: v.y,
-                        wz: at_origin.wz,
-                    },
-                    heading,
-                    self.remap_radius,
-                );
-                let vp = unit(heading) * fwd;
+                let (forward, w) = front_frame_command(cmd, self.remap_radius);
+                let vp = unit(self.front_heading(heading)) * forward;
                 twist_at_origin(
                     Twist2 {
                         vx: vp.x,
@@ -476,10 +514,35 @@ impl ModeSolution {
                     pivot,
                 )
             }
-            _ if matches!(self.mode, MotionMode::Immobile) => Twist2::ZERO,
-            _ => self.feasible.project(at_origin),
+            _ => {
+                let c = centre.unwrap_or(self.centre);
+                self.feasible.project(twist_at_origin(cmd, c))
+            }
         }
     }
+
+    /// The front's heading on an axle line of direction `line` rad: the
+    /// mode's front when it lies along that line, else the line itself.
+    fn front_heading(&self, line: f64) -> f64 {
+        if wrap_angle(self.front - line).abs() < 1e-6
+            || (wrap_angle(self.front - line).abs() - std::f64::consts::PI).abs() < 1e-6
+        {
+            self.front
+        } else {
+            line
+        }
+    }
+}
+
+/// A front-frame command (paper V-B): the speed along the front, m/s, and
+/// the yaw rate ω = wz + vy / `remap_radius`, rad/s.
+pub fn front_frame_command(cmd: Twist2, remap_radius: f64) -> (f64, f64) {
+    let l = if remap_radius.is_finite() && remap_radius > 0.0 {
+        remap_radius
+    } else {
+        1.0
+    };
+    (cmd.vx, cmd.wz + cmd.vy / l)
 }
 
 #[cfg(test)]

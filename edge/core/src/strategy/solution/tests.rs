@@ -179,3 +179,78 @@ fn all_drives_failed_is_immobile() {
         Twist2::ZERO
     );
 }
+
+/// Regression (the y→ω remap in the body frame): with w3 stuck at 0.3 rad
+/// a pure forward command answered wz = −0.348 rad/s and turned the robot.
+/// In the front frame it moves every wheel parallel to the stuck one.
+#[test]
+fn a_forward_command_with_a_stuck_wheel_turns_nothing() {
+    let mut w = square();
+    w[2].failures.steer_failed = true;
+    w[2].failures.steer_angle = 0.3;
+    let m = build(w);
+    let s = auto(&m);
+    let t = s.command_twist(
+        Twist2 {
+            vx: 0.5,
+            vy: 0.0,
+            wz: 0.0,
+        },
+        None,
+    );
+    assert_relative_eq!(t.wz, 0.0, epsilon = 1e-12);
+    for wheel in m.wheels() {
+        let v = crate::geom::point_velocity(t, wheel.position());
+        assert_relative_eq!(v.y.atan2(v.x), 0.3, epsilon = 1e-9);
+        assert_relative_eq!(v.norm(), 0.5, epsilon = 1e-9);
+    }
+    let f = s.front_frame().unwrap();
+    assert_relative_eq!(f.heading, 0.3, epsilon = 1e-12);
+    assert!(f.remap_radius > 0.8, "reach from w3 to w1 is 0.85 m");
+}
+
+/// A wheel stuck pointing backwards keeps "forward" forward: the front is
+/// the direction of its line nearer the body's own +x.
+#[test]
+fn a_wheel_stuck_backwards_keeps_the_front_forward() {
+    let mut w = square();
+    w[2].failures.steer_failed = true;
+    w[2].failures.steer_angle = 2.8;
+    let s = auto(&build(w));
+    assert!(s.front.cos() > 0.0, "{}", s.front);
+    let t = s.command_twist(
+        Twist2 {
+            vx: 0.5,
+            vy: 0.0,
+            wz: 0.0,
+        },
+        None,
+    );
+    assert!(t.vx > 0.0);
+}
+
+proptest::proptest! {
+    /// In the front frame ω = wz + vy / L: a positive wz alone never turns
+    /// the robot the other way, a lateral command turns it its own way, and
+    /// the result is always feasible.
+    #[test]
+    fn front_frame_yaw_keeps_the_sign_of_the_command(
+        stuck in -3.1f64..3.1,
+        wheel in 0usize..4,
+        vx in -1.0f64..1.0,
+        vy in -1.0f64..1.0,
+        wz in -1.0f64..1.0,
+    ) {
+        let mut w = square();
+        w[wheel].failures.steer_failed = true;
+        w[wheel].failures.steer_angle = stuck;
+        let s = auto(&build(w));
+        let only_wz = s.command_twist(Twist2 { vx, vy: 0.0, wz }, None);
+        proptest::prop_assert!(only_wz.wz * wz >= 0.0);
+        proptest::prop_assert!((only_wz.wz - wz).abs() < 1e-9);
+        let lateral = s.command_twist(Twist2 { vx: 0.0, vy, wz: 0.0 }, None);
+        proptest::prop_assert!(lateral.wz * vy >= 0.0);
+        let any = s.command_twist(Twist2 { vx, vy, wz }, None);
+        proptest::prop_assert!(s.feasible.max_violation(any) < 1e-9);
+    }
+}
