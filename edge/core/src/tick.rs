@@ -164,7 +164,7 @@ impl ControlCore {
             self.forces.iter_mut().for_each(|f| *f = 0.0);
             let t = self.ik_out.twist;
             if t.vx.abs() + t.vy.abs() + t.wz.abs() > 1e-9 {
-                let (f, m) = problem.external(|p| point_velocity(t, p));
+                let (f, m) = problem.external(t.wz, |p| point_velocity(t, p));
                 if let Some(shares) = problem.allocator.allocate(f, m) {
                     for ((idx, _, _), share) in problem.functional.iter().zip(shares) {
                         let target = &self.ik_out.wheels[*idx];

@@ -4,7 +4,9 @@
 //! least when dragged along its rolling direction, most sideways (Fig. 10).
 //! The functional wheels must carry that force (eq. 15) and its torque
 //! (eq. 16). This module computes:
-//! - the friction of a locked wheel for a sliding direction;
+//! - the friction of a locked wheel for a sliding direction, and the
+//!   force and scrub torque of its contact patch when it slides and spins
+//!   at once ([`locked_patch_wrench`]);
 //! - how the functional wheels share a set of external forces: the
 //!   minimum-norm contact forces that balance force and moment;
 //! - the body-frame travel direction that needs the least peak wheel force
@@ -66,6 +68,57 @@ pub fn locked_wheel_force(
     let across = Vector2::new(-along.y, along.x);
     let (vl, vt) = (v.dot(&along) / speed, v.dot(&across) / speed);
     -(along * (t.drag_long * vl) + across * (t.drag_lat * vt)) * load
+}
+
+/// The friction coefficient of a pivoting locked patch's scrub torque: the
+/// mean of `drag_long` and `drag_lat`. Pivoting in place, every patch
+/// element slides along its circle, so the slip directions relative to the
+/// wheel sweep all angles ψ evenly; the tangential component of the
+/// anisotropic law (`μl cos²ψ + μt sin²ψ`) averages to `(μl + μt)/2`.
+pub fn scrub_mu(t: &TerrainParams) -> f64 {
+    0.5 * (t.drag_long + t.drag_lat)
+}
+
+/// The effective radius of a uniform-pressure disc patch of radius
+/// `patch_radius` m for its scrub torque, m: `(2/3)·patch_radius`
+/// (`∫ μ p r dA = μ N (2/3) R`).
+pub fn scrub_radius(patch_radius: f64) -> f64 {
+    2.0 / 3.0 * patch_radius
+}
+
+/// Force N and torque N·m (about the patch centre, counter-clockwise
+/// positive) of a locked wheel's contact patch that translates with `v`
+/// m/s (body-frame components) while spinning at `yaw_rate` rad/s relative
+/// to the ground; `heading` rad is the wheel's body-frame heading, `load`
+/// N its normal load, `patch_radius` m its disc patch (uniform pressure).
+///
+/// The standard regularised coupling of sliding and spin: with
+/// `r_eff = (2/3)·patch_radius` and `s = |ω|·r_eff`, the sliding force of
+/// [`locked_wheel_force`] is scaled by `|v|/√(|v|²+s²)` and the torque is
+/// `−sign(ω)·μ_s·N·r_eff·s/√(|v|²+s²)` with `μ_s` = [`scrub_mu`]. Pure
+/// translation (ω = 0) is [`locked_wheel_force`]; pivoting in place
+/// (v = 0) is the full scrub torque `μ_s·N·r_eff` and no force. Only the
+/// ratio of `|v|` to `|ω|` matters, so the twist's scale does not.
+pub fn locked_patch_wrench(
+    t: &TerrainParams,
+    heading: f64,
+    load: f64,
+    patch_radius: f64,
+    v: Vector2<f64>,
+    yaw_rate: f64,
+) -> (Vector2<f64>, f64) {
+    let r_eff = scrub_radius(patch_radius.max(0.0));
+    let s = yaw_rate.abs() * r_eff;
+    let den = (v.norm_squared() + s * s).sqrt();
+    if den < 1e-12 {
+        return (Vector2::zeros(), 0.0);
+    }
+    let along = unit(heading);
+    let across = Vector2::new(-along.y, along.x);
+    let force = -(along * (t.drag_long * v.dot(&along)) + across * (t.drag_lat * v.dot(&across)))
+        * (load / den);
+    let torque = -yaw_rate.signum() * scrub_mu(t) * load * r_eff * s / den;
+    (force, torque)
 }
 
 /// Shares external forces among a set of functional wheels: the
@@ -150,6 +203,8 @@ pub struct DraggedWheel {
     pub load: f64,
     /// Its position, body frame, m.
     pub position: Vector2<f64>,
+    /// Radius of its contact patch (uniform-pressure disc), m.
+    pub patch_radius: f64,
 }
 
 /// Everything needed to evaluate drag for a configuration.
@@ -181,6 +236,7 @@ impl DragProblem {
                     heading: w.stuck_heading(),
                     load: loads[i],
                     position: w.position(),
+                    patch_radius: w.limits.patch_radius,
                 });
             } else {
                 functional.push((i, w.position(), loads[i]));
@@ -195,27 +251,38 @@ impl DragProblem {
         }
     }
 
-    /// External force and moment about the origin (drag of the dragged
-    /// wheels plus rolling resistance of the functional ones) when each body
-    /// point p moves with velocity `vel(p)`.
-    pub fn external(&self, vel: impl Fn(Vector2<f64>) -> Vector2<f64>) -> (Vector2<f64>, f64) {
+    /// External force N and moment about the origin N·m (drag and scrub
+    /// torque of the dragged wheels plus rolling resistance of the
+    /// functional ones) when the body turns at `yaw_rate` rad/s and each
+    /// body point p moves with velocity `vel(p)` m/s (a rigid twist:
+    /// `vel` must be consistent with `yaw_rate`).
+    ///
+    /// Every dragged wheel is a locked patch ([`locked_patch_wrench`])
+    /// spinning with the body at `yaw_rate`. A fixed-heading wheel slides
+    /// with the anisotropic law. A steerable one is turned along its
+    /// velocity (lengthwise drag); about a fixed centre its velocity keeps
+    /// its direction in the body frame, so its tyre turns with the body and
+    /// scrubs as well, and pivoting it in place costs the full scrub torque
+    /// (its steering could counter-rotate the tyre there, but the drag
+    /// model does not count on it: conservative).
+    pub fn external(
+        &self,
+        yaw_rate: f64,
+        vel: impl Fn(Vector2<f64>) -> Vector2<f64>,
+    ) -> (Vector2<f64>, f64) {
         let mut force = Vector2::zeros();
         let mut moment = 0.0;
         for d in &self.dragged {
             let v = vel(d.position);
-            let f = if d.steerable {
-                // Steered along its own velocity: lengthwise drag.
-                let n = v.norm();
-                if n < 1e-9 {
-                    Vector2::zeros()
-                } else {
-                    -v / n * (self.terrain.drag_long * d.load)
-                }
+            let heading = if d.steerable {
+                v.y.atan2(v.x)
             } else {
-                locked_wheel_force(&self.terrain, d.heading, d.load, v)
+                d.heading
             };
+            let (f, tau) =
+                locked_patch_wrench(&self.terrain, heading, d.load, d.patch_radius, v, yaw_rate);
             force += f;
-            moment += cross(d.position, f);
+            moment += cross(d.position, f) + tau;
         }
         for (_, p, load) in &self.functional {
             let v = vel(*p);
@@ -233,20 +300,17 @@ impl DragProblem {
     /// rad, N.
     pub fn peak_translate(&self, dir: f64) -> f64 {
         let u = unit(dir);
-        let (f, m) = self.external(|_| u);
+        let (f, m) = self.external(0.0, |_| u);
         self.allocator.peak(f, m)
     }
 
-    /// Peak functional-wheel force to rotate about body point `c`, N.
+    /// Peak functional-wheel force to rotate about body point `c` m, N
+    /// (any yaw rate: Coulomb friction and the scrub coupling depend only
+    /// on the ratio of speed to yaw rate, so it is evaluated at 1 rad/s).
     pub fn peak_rotate(&self, c: Vector2<f64>) -> f64 {
-        let (f, m) = self.external(|p| {
+        let (f, m) = self.external(1.0, |p| {
             let r = p - c;
-            let n = r.norm();
-            if n < 1e-9 {
-                Vector2::zeros()
-            } else {
-                Vector2::new(-r.y, r.x) / n
-            }
+            Vector2::new(-r.y, r.x)
         });
         self.allocator.peak(f, m)
     }
@@ -274,8 +338,10 @@ impl DragProblem {
         }
     }
 
-    /// The centre of rotation with the least peak force, searched over the
-    /// points `candidates` (body frame, m). Returns (centre, peak).
+    /// The centre of rotation with the least nominal peak force, searched
+    /// over the points `candidates` (body frame, m). Returns (centre, peak).
+    /// On a dead wheel this is a knife edge; the strategy uses
+    /// [`DragProblem::compare_centres`] instead.
     pub fn best_rotation(
         &self,
         candidates: impl IntoIterator<Item = Vector2<f64>>,
@@ -315,68 +381,4 @@ fn golden(f: impl Fn(f64) -> f64, mut a: f64, mut b: f64, iters: usize) -> f64 {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::model::{BodyParams, Wheel};
-    use crate::strategy::loads::level_loads;
-    use approx::assert_relative_eq;
-    use newheel_schemas::{RobotId, WheelId};
-
-    fn square_with(fail: usize, steer_too: bool) -> RobotModel {
-        let pts = [(0.3, 0.3), (-0.3, 0.3), (-0.3, -0.3), (0.3, -0.3)];
-        let mut wheels: Vec<Wheel> = pts
-            .iter()
-            .enumerate()
-            .map(|(i, &(x, y))| Wheel::new(WheelId::new(format!("w{}", i + 1)).unwrap(), x, y))
-            .collect();
-        wheels[fail].failures.drive_failed = true;
-        wheels[fail].failures.steer_failed = steer_too;
-        RobotModel::new(RobotId::new("r").unwrap(), BodyParams::default(), wheels).unwrap()
-    }
-
-    #[test]
-    fn sideways_drag_costs_more_than_lengthwise() {
-        let t = TerrainParams::default();
-        let long = locked_wheel_force(&t, 0.0, 100.0, Vector2::new(1.0, 0.0));
-        let lat = locked_wheel_force(&t, 0.0, 100.0, Vector2::new(0.0, 1.0));
-        assert_relative_eq!(long.norm(), 50.0, epsilon = 1e-9);
-        assert_relative_eq!(lat.norm(), 80.0, epsilon = 1e-9);
-        assert!(long.x < 0.0 && lat.y < 0.0);
-    }
-
-    #[test]
-    fn allocation_balances_force_and_moment() {
-        let a = ForceAllocator::new(vec![
-            Vector2::new(0.3, 0.3),
-            Vector2::new(-0.3, 0.3),
-            Vector2::new(-0.3, -0.3),
-        ]);
-        let f = Vector2::new(-10.0, 3.0);
-        let m = 1.5;
-        let fs = a.allocate(f, m).unwrap();
-        let sum: Vector2<f64> = fs.iter().sum();
-        assert_relative_eq!(sum, -f, epsilon = 1e-9);
-        let mom: f64 = fs.iter().zip(&a.pos).map(|(fi, p)| cross(*p, *fi)).sum();
-        assert_relative_eq!(mom, -m, epsilon = 1e-9);
-    }
-
-    #[test]
-    fn best_translation_puts_the_drag_line_through_the_functional_centroid() {
-        // w1 at (0.3, 0.3) dead; functional centroid at (−0.1, −0.1): the
-        // line through both runs at 45°.
-        let m = square_with(0, false);
-        let p = DragProblem::new(&m, &level_loads(&m), TerrainParams::default());
-        let (dir, peak) = p.best_translation();
-        assert_relative_eq!(dir, std::f64::consts::FRAC_PI_4, epsilon = 1e-3);
-        assert!(peak < p.peak_translate(0.0) - 1e-6);
-    }
-
-    #[test]
-    fn rotating_about_a_steered_dead_wheel_needs_least_force() {
-        let m = square_with(0, false);
-        let p = DragProblem::new(&m, &level_loads(&m), TerrainParams::default());
-        let at_wheel = p.peak_rotate(Vector2::new(0.3, 0.3));
-        let at_centre = p.peak_rotate(Vector2::zeros());
-        assert!(at_wheel < 0.5 * at_centre, "{at_wheel} vs {at_centre}");
-    }
-}
+mod tests;

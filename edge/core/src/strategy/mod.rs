@@ -16,8 +16,10 @@
 //!    translate-only or rotate-only; 0 DOF is immobile.
 //! 4. With a dragged wheel the body prefers a travel direction that puts
 //!    the drag line through the functional wheels (Fig. 11a) and rotates
-//!    about the centre that balances the drag torque with the least peak
-//!    wheel force (eqs. 15-16, Fig. 11b); the allocation of the extra force
+//!    about the centre whose peak wheel force stays least when the body
+//!    does not turn exactly about it ([`robust`]: the worst case over an
+//!    ICR error disc, not the knife edge on a dead wheel; eqs. 15-16,
+//!    Fig. 11b); the allocation of the extra force
 //!    among the functional wheels is [`drag::ForceAllocator`].
 //! 5. A wheel is recommended for ejection when the feasible DOF falls
 //!    below 2 (the wheel whose removal restores the most freedom), or when
@@ -27,9 +29,11 @@
 pub mod drag;
 mod eject;
 pub mod loads;
+pub mod robust;
 mod solution;
 
 pub use drag::{DragProblem, ForceAllocator, TerrainParams, locked_wheel_force};
 pub use eject::{EJECT_MARGIN, EjectReason};
 pub use loads::{level_loads, static_loads};
+pub use robust::{CentreChoice, CentreComparison, ICR_ERROR_M, ROBUST_TOLERANCE};
 pub use solution::{DragPlan, ModeError, ModeSolution, solve_mode};

@@ -7,6 +7,7 @@ use newheel_schemas::{ModeRequest, MotionMode, Sig, Twist2, Vec2, WheelId};
 use super::drag::{DragProblem, TerrainParams};
 use super::eject::{EjectReason, recommend_ejections};
 use super::loads::level_loads;
+use super::robust::{CentreChoice, ICR_ERROR_M, away_centre};
 use crate::geom::{twist_at_origin, unit, v2, wrap_angle};
 use crate::model::{RobotModel, Wheel};
 use crate::modes::{Feasible, FeasibleSet, LineConstraint, closest_on_axle, remap_lateral_to_yaw};
@@ -19,11 +20,14 @@ pub struct DragPlan {
     /// Body-frame travel direction with the least peak wheel force, rad
     /// (its opposite is as good).
     pub travel_heading: f64,
-    /// Body-frame centre of rotation with the least peak wheel force, m.
+    /// Body-frame centre of rotation, m: the robust one (`robust.centre`),
+    /// whose peak wheel force stays least under an ICR error of up to
+    /// `icr_error_m`.
     pub rotation_centre: Vector2<f64>,
     /// Peak functional-wheel force translating along `travel_heading`, N.
     pub peak_force_translate: f64,
-    /// Peak functional-wheel force rotating about `rotation_centre`, N.
+    /// Peak functional-wheel force rotating exactly about
+    /// `rotation_centre`, N (`robust.peak_n`).
     pub peak_force_rotate: f64,
     /// Distance of the farthest wheel from `rotation_centre`, m: it bounds
     /// the yaw rate so that no wheel outruns its speed limit.
@@ -33,6 +37,20 @@ pub struct DragPlan {
     pub naive_peak_force: f64,
     /// The smallest functional-wheel force capacity, N.
     pub capacity: f64,
+    /// The centre with the least worst-case peak force over the ICR error
+    /// disc (the one used: `rotation_centre`), with its nominal and
+    /// worst-case peaks, m and N.
+    pub robust: CentreChoice,
+    /// The centre with the least nominal peak force (on a dead wheel, the
+    /// wheel itself: a knife edge), with its nominal and worst-case peaks,
+    /// m and N.
+    pub knife_edge: CentreChoice,
+    /// The paper's "away from the failed wheel" centre (the functional
+    /// wheels' centroid, projected on the axle line in the line modes),
+    /// with its nominal and worst-case peaks, m and N.
+    pub away: CentreChoice,
+    /// Radius of the ICR error disc the worst cases are taken over, m.
+    pub icr_error_m: f64,
 }
 
 /// The chosen motion mode and everything the controller and planner need
@@ -347,8 +365,9 @@ fn plan_drag(
     let naive_peak_force = problem
         .peak_translate(0.0)
         .max(problem.peak_rotate(model.centroid()));
-    let (travel_heading, peak_force_translate, rotation_centre, peak_force_rotate) =
-        best_drag_motion(model, &problem, feasible);
+    let motion = best_drag_motion(model, &problem, feasible);
+    let (travel_heading, peak_force_translate) = (motion.heading, motion.peak_translate);
+    let (rotation_centre, peak_force_rotate) = (motion.robust.centre, motion.robust.peak_n);
     for &i in dragged {
         let w = &model.wheels()[i];
         notes.push(format!(
@@ -366,6 +385,16 @@ fn plan_drag(
         "drag: travel at {travel_heading:.3} rad needs {peak_force_translate:.1} N peak; rotate about ({:.3}, {:.3}) m needs {peak_force_rotate:.1} N; naive {naive_peak_force:.1} N; capacity {capacity:.1} N",
         rotation_centre.x, rotation_centre.y
     ));
+    for (rule, c) in [
+        ("robust", motion.robust),
+        ("knife-edge", motion.knife_edge),
+        ("away", motion.away),
+    ] {
+        notes.push(format!(
+            "drag: {rule} centre ({:.3}, {:.3}) m: {:.1} N nominal, {:.1} N worst over a {:.3} m ICR error",
+            c.centre.x, c.centre.y, c.peak_n, c.worst_peak_n, ICR_ERROR_M
+        ));
+    }
     let rotation_reach = model
         .wheels()
         .iter()
@@ -380,37 +409,77 @@ fn plan_drag(
         peak_force_rotate,
         naive_peak_force,
         capacity,
+        robust: motion.robust,
+        knife_edge: motion.knife_edge,
+        away: motion.away,
+        icr_error_m: ICR_ERROR_M,
     }
 }
 
-/// The drag-friendliest motions: (travel heading rad, its peak force N,
-/// rotation centre m, its peak force N). On an axle line travel is forced
-/// along the line and rotation is about the best point of the axle.
+/// What [`best_drag_motion`] found.
+struct DragMotion {
+    /// Travel heading, rad.
+    heading: f64,
+    /// Its peak force, N.
+    peak_translate: f64,
+    /// The robust rotation centre.
+    robust: CentreChoice,
+    /// The least-nominal-force centre.
+    knife_edge: CentreChoice,
+    /// The paper's centre.
+    away: CentreChoice,
+}
+
+/// The drag-friendliest motions. On an axle line travel is forced along
+/// the line and rotation is about a point of the axle; otherwise the
+/// centre is searched over a grid and the wheel mounts. The rotation
+/// centre is the robust one ([`super::robust`]), over an ICR error disc of
+/// [`ICR_ERROR_M`].
 fn best_drag_motion(
     model: &RobotModel,
     problem: &DragProblem,
     feasible: &FeasibleSet,
-) -> (f64, f64, Vector2<f64>, f64) {
+) -> DragMotion {
+    let r = model.characteristic_radius();
+    let rho = ICR_ERROR_M;
+    let fallback = model.driven_centroid();
     match feasible.shape() {
         Feasible::Line { point, heading } => {
             let axle = unit(heading + std::f64::consts::FRAC_PI_2);
-            let span = 3.0 * model.characteristic_radius();
-            let cands = (-60..=60).map(|k| point + axle * (span * k as f64 / 60.0));
-            let (c, pr) = problem.best_rotation(cands);
-            (heading, problem.peak_translate(heading), c, pr)
+            let span = 3.0 * r;
+            let cands: Vec<Vector2<f64>> = (-60..=60)
+                .map(|k| point + axle * (span * k as f64 / 60.0))
+                .collect();
+            let away = away_centre(problem, Some((point, heading))).unwrap_or(fallback);
+            let cmp = problem.compare_centres(&cands, away, rho);
+            DragMotion {
+                heading,
+                peak_translate: problem.peak_translate(heading),
+                robust: cmp.robust,
+                knife_edge: cmp.knife_edge,
+                away: cmp.away,
+            }
         }
         _ => {
             let (dir, pt) = problem.best_translation();
             // Candidates: a grid over the layout's bounding box grown by
             // the characteristic radius, plus every wheel mount.
-            let r = model.characteristic_radius();
             let c0 = model.centroid();
-            let grid = (-20..=20).flat_map(move |i| {
-                (-20..=20).map(move |j| c0 + Vector2::new(i as f64, j as f64) * (2.0 * r / 20.0))
-            });
-            let mounts: Vec<Vector2<f64>> = model.wheels().iter().map(Wheel::position).collect();
-            let (c, pr) = problem.best_rotation(grid.chain(mounts));
-            (dir, pt, c, pr)
+            let cands: Vec<Vector2<f64>> = (-20..=20)
+                .flat_map(|i| {
+                    (-20..=20).map(move |j| c0 + Vector2::new(i as f64, j as f64) * (r / 10.0))
+                })
+                .chain(model.wheels().iter().map(Wheel::position))
+                .collect();
+            let away = away_centre(problem, None).unwrap_or(fallback);
+            let cmp = problem.compare_centres(&cands, away, rho);
+            DragMotion {
+                heading: dir,
+                peak_translate: pt,
+                robust: cmp.robust,
+                knife_edge: cmp.knife_edge,
+                away: cmp.away,
+            }
         }
     }
 }
