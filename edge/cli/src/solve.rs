@@ -23,9 +23,15 @@ pub struct SolveArgs {
     /// Robot description file (TOML; see config/robots/).
     #[arg(long, value_name = "FILE.toml")]
     pub robot: PathBuf,
-    /// Body twist VX,VY,WZ in m/s, m/s, rad/s: (VX, VY) is the velocity of
-    /// the centre of rotation (the mode's centre unless --icr is given),
-    /// body frame.
+    /// Body twist VX,VY,WZ in m/s, m/s, rad/s. In omni and steered drag,
+    /// (VX, VY) is the body-frame velocity of the centre of rotation (the
+    /// mode's centre unless --icr is given). In the line modes (ackermann,
+    /// tricycle, diff, dead drag: a stuck steering relocates the front,
+    /// paper V-B) it is read in the front frame: VX along the front
+    /// (parallel to the stuck wheel, the direction nearer the body's +x),
+    /// and VY becomes yaw rate, ω = WZ + VY / L, with L the distance from
+    /// the mode's centre to the farthest wheel (so a full-scale VY spins
+    /// that wheel at full-scale speed). A pure forward twist never turns.
     #[arg(long, value_name = "VX,VY,WZ", allow_hyphen_values = true, value_parser = parse_triple)]
     pub twist: [f64; 3],
     /// Centre of rotation X,Y in the body frame, m. In omni mode the twist is
@@ -72,6 +78,50 @@ pub struct WheelReport {
     pub drive_failed: bool,
 }
 
+/// One rule for the rotation centre of a drag, with its forces.
+#[derive(Debug, Clone, Serialize)]
+pub struct CentreReport {
+    /// The centre, body frame, m.
+    pub centre: Vec2,
+    /// Peak functional-wheel force rotating exactly about it, N.
+    pub peak_force_n: f64,
+    /// Worst peak force for an ICR anywhere in the error disc, N.
+    pub worst_peak_force_n: f64,
+}
+
+/// How the robot drags its failed wheels (present when it does).
+#[derive(Debug, Clone, Serialize)]
+pub struct DragReport {
+    /// Travel direction with the least peak force, body frame, rad.
+    pub travel_heading: f64,
+    /// Peak functional-wheel force translating that way, N.
+    pub peak_force_translate_n: f64,
+    /// The centre in use: least worst-case peak force over the error disc,
+    /// with the locked wheel's scrub torque.
+    pub robust: CentreReport,
+    /// The least-force centre without error (on a dead wheel, the wheel
+    /// itself): a knife edge.
+    pub knife_edge: CentreReport,
+    /// The paper's rule, "away from the failed wheel": the functional
+    /// wheels' centroid (on the axle line in the line modes).
+    pub away: CentreReport,
+    /// Radius of the ICR error disc, m.
+    pub icr_error_m: f64,
+    /// The smallest functional-wheel force capacity, N.
+    pub capacity_n: f64,
+}
+
+fn centre_report(c: &newheel_core::strategy::robust::CentreChoice) -> CentreReport {
+    CentreReport {
+        centre: Vec2 {
+            x: c.centre.x,
+            y: c.centre.y,
+        },
+        peak_force_n: c.peak_n,
+        worst_peak_force_n: c.worst_peak_n,
+    }
+}
+
 /// One ejection recommendation.
 #[derive(Debug, Clone, Serialize)]
 pub struct EjectReport {
@@ -101,6 +151,14 @@ pub struct SolveReport {
     pub icr: Option<Vec2>,
     /// Body-frame heading of the nominal front, rad.
     pub front: f64,
+    /// The front frame the twist was read in (line modes: vx along the
+    /// front through its origin, vy becomes yaw rate vy / remap_radius);
+    /// null when the twist is in the body frame.
+    pub front_frame: Option<newheel_schemas::FrontFrame>,
+    /// The drag plan, when a wheel is dragged.
+    pub drag: Option<DragReport>,
+    /// Ejections refused because the robot would tip without the wheel.
+    pub eject_refused: Vec<String>,
     /// Per-wheel commands.
     pub wheels: Vec<WheelReport>,
     /// Ejection advice.
@@ -192,6 +250,17 @@ pub fn solve_report(model: RobotModel, args: &SolveArgs) -> Result<SolveReport> 
         scale: out.ik.scale,
         icr: icr_of(realised, 1e-9).map(|c| Vec2 { x: c.x, y: c.y }),
         front: sol.front,
+        front_frame: sol.front_frame(),
+        drag: sol.drag.as_ref().map(|d| DragReport {
+            travel_heading: d.travel_heading,
+            peak_force_translate_n: d.peak_force_translate,
+            robust: centre_report(&d.robust),
+            knife_edge: centre_report(&d.knife_edge),
+            away: centre_report(&d.away),
+            icr_error_m: d.icr_error_m,
+            capacity_n: d.capacity,
+        }),
+        eject_refused: sol.eject_refused.iter().map(|u| u.to_string()).collect(),
         wheels,
         eject,
         notes: sol.notes.clone(),
