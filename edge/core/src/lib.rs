@@ -20,6 +20,9 @@
 //! - [`detect`] — the body's failure detectors: leave-one-out
 //!   forward-kinematics residual (drive) and heading tracking (steering),
 //!   threshold + persistence.
+//! - [`estimate`] — the pose filter: the modules' gyros (consensus with
+//!   outvoting, bias learned) fused with the wheels' odometry, which
+//!   alone drifts when a dragged wheel makes the others slip.
 //! - [`planner`] — the reactive go-to-pose planner (IV-C) and the body's
 //!   rate and speed limits.
 //! - [`tick`] — one control tick (mode projection → IK → feed-forward →
@@ -30,6 +33,7 @@
 //! machines, are pure too; they live in their agents' crates.
 
 pub mod detect;
+pub mod estimate;
 pub mod geom;
 pub mod kinematics;
 pub mod model;
