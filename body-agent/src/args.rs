@@ -61,6 +61,13 @@ pub struct Args {
     /// with it), without waiting for an operator's `newheel eject`.
     #[arg(long)]
     pub auto_eject: bool,
+    /// Odometry from the wheels alone: ignore the modules' gyros. By
+    /// default each module's gyro (body yaw rate plus its steering rate,
+    /// less the encoder's) is cross-checked against the others and fused
+    /// with the wheels' least squares in a small EKF (x, y, θ, gyro bias),
+    /// which keeps the heading honest when wheels slip (a dragged wheel).
+    #[arg(long)]
+    pub no_gyro: bool,
     /// Turn off the body's failure detectors (forward-kinematics residual
     /// and heading tracking). Failures the wheels detect or report are
     /// still acted on.
@@ -127,6 +134,7 @@ impl Args {
         core.planner.max_speed = self.max_speed;
         core.planner.max_yaw_rate = self.max_yaw_rate;
         core.auto_eject = self.auto_eject;
+        core.gyro = !self.no_gyro;
         if self.no_detect {
             core.detection = None;
         }

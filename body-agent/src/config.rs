@@ -50,6 +50,9 @@ pub struct BodyConfig {
     /// Eject a wheel as soon as the strategy recommends it (more drag than
     /// the others can carry, or no feasible motion with it).
     pub auto_eject: bool,
+    /// Fuse the modules' gyros with the wheel odometry (false: wheel
+    /// least squares only, the `--no-gyro` behaviour).
+    pub gyro: bool,
     /// How the wheels' info is fetched.
     pub fetch: FetchPolicy,
     /// Publish the status this often, s, and on every reconfiguration and
@@ -76,6 +79,7 @@ impl BodyConfig {
             body: BodyParams::default(),
             detection: Some(BodyDetectorConfig::default()),
             auto_eject: false,
+            gyro: true,
             fetch: FetchPolicy::default(),
             status_period: Some(0.1),
         }

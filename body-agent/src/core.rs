@@ -58,7 +58,7 @@ impl BodyCore {
         BodyCore {
             discovery: Discovery::new(cfg.fetch, cfg.watchdog_periods),
             intent: Intent::new(cfg.planner, limits),
-            reconfig: Reconfig::new(cfg.robot.clone(), cfg.body.clone(), cfg.terrain),
+            reconfig: Reconfig::new(cfg.robot.clone(), cfg.body.clone(), cfg.terrain, cfg.gyro),
             faults: FaultLog::default(),
             detect: BodyDetect::new(cfg.detection),
             now: 0.0,
@@ -122,6 +122,54 @@ impl BodyCore {
         m: String,
     ) {
         self.faults.log(self.now, wheel, kind, m);
+    }
+
+    /// Logs a gyro the consensus outvoted: a body-side detection with its
+    /// evidence; the odometry goes on without it.
+    fn log_outvote(
+        &mut self,
+        now: f64,
+        o: newheel_core::estimate::Outvote,
+        out: &mut Vec<BodyAction>,
+    ) {
+        let Some(wheel) = self
+            .model()
+            .and_then(|m| m.wheels().get(o.index))
+            .map(|w| w.id.clone())
+        else {
+            return;
+        };
+        let mode = self.reconfig.mode();
+        let evidence = newheel_schemas::Evidence {
+            detector: newheel_schemas::Detector::GyroConsensus,
+            value: o.deviation,
+            threshold: o.threshold,
+            persisted_s: o.persisted_s,
+        };
+        let message = format!(
+            "{wheel} gyro outvoted: {:.3} rad/s from the others' median past {:.3} for {:.0} ms; odometry goes on without it",
+            o.deviation,
+            o.threshold,
+            o.persisted_s * 1e3
+        );
+        out.push(BodyAction::Warn(message.clone()));
+        self.faults.log_with(
+            now,
+            Some(wheel),
+            None,
+            message,
+            Some(newheel_schemas::FaultDetection {
+                by: newheel_schemas::DetectedBy::Body,
+                evidence,
+                action: newheel_schemas::Adaptation {
+                    mode_before: mode,
+                    mode_after: mode,
+                    drag_strategy: false,
+                    eject_recommended: false,
+                    ejected: false,
+                },
+            }),
+        );
     }
 
     /// Counts a refusal, warning at most once a second per kind.
@@ -389,7 +437,12 @@ impl BodyCore {
                 let refused: Vec<(WheelId, String)> = self.solution().map_or_else(Vec::new, |s| {
                     s.eject_refused
                         .iter()
-                        .map(|u| (u.wheel.clone(), format!("ejection refused: {u}; mode {}", s.mode.as_str())))
+                        .map(|u| {
+                            (
+                                u.wheel.clone(),
+                                format!("ejection refused: {u}; mode {}", s.mode.as_str()),
+                            )
+                        })
                         .collect()
                 });
                 for (wheel, why) in refused {
@@ -464,14 +517,35 @@ impl BodyCore {
         self.detect
             .observe(self.reconfig.control(), self.discovery.roster());
         let measured = self.measurements();
+        let gyros = self.gyros();
         let previous = self.intent.last_cmd();
-        let Some((realised, demands)) = self.reconfig.step(wanted.twist, &measured, previous, dt)
+        let Some(tick) = self
+            .reconfig
+            .step(wanted.twist, &measured, &gyros, previous, dt)
         else {
             return;
         };
-        self.intent.realised(realised);
-        self.send_setpoints(now, demands, out);
+        if let Some(o) = tick.outvoted {
+            self.log_outvote(now, o, out);
+        }
+        self.intent.realised(tick.realised);
+        self.send_setpoints(now, tick.demands, out);
         self.run_detectors(now, out);
+    }
+
+    /// Each model wheel's latest gyro yaw rate, rad/s (`None` offline or
+    /// without a gyro).
+    fn gyros(&self) -> Vec<Option<f64>> {
+        let roster = self.discovery.roster();
+        self.model()
+            .map(|m| m.wheels())
+            .unwrap_or_default()
+            .iter()
+            .map(|w| match roster.get(&w.id) {
+                Some(e) if e.online => e.state.and_then(|s| s.yaw_rate),
+                _ => None,
+            })
+            .collect()
     }
 
     /// What each wheel of the model measures now.

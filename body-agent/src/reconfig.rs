@@ -4,7 +4,11 @@
 //! odometry it integrates. Every join, leave, loss, failure, mode request
 //! and ejection rebuilds it; nothing restarts.
 
-use newheel_core::kinematics::{Odometry, WheelMeasurement};
+use nalgebra::Vector2;
+use newheel_core::estimate::{
+    FusionConfig, Outvote, PoseFilter, WheelOdometryInput, centroid_and_lever, wheel_yaw_variance,
+};
+use newheel_core::kinematics::{FkOutput, WheelMeasurement};
 use newheel_core::model::{BodyParams, RobotModel, Wheel};
 use newheel_core::strategy::{ModeError, ModeSolution, TerrainParams, solve_mode};
 use newheel_core::tick::{ControlCore, WheelDemand};
@@ -45,7 +49,7 @@ pub struct Reconfig {
     /// Bumped on every rebuild: the status goes out at once when it
     /// changes.
     revision: u64,
-    odom: Odometry,
+    odom: PoseFilter,
     /// The twist the wheels' forward kinematics last measured.
     measured: Twist2,
     last_tick: Option<f64>,
@@ -53,7 +57,7 @@ pub struct Reconfig {
 
 impl Reconfig {
     /// No model yet, for `robot` with `body` on `terrain`.
-    pub fn new(robot: RobotId, body: BodyParams, terrain: TerrainParams) -> Self {
+    pub fn new(robot: RobotId, body: BodyParams, terrain: TerrainParams, gyro: bool) -> Self {
         Reconfig {
             robot,
             body,
@@ -63,7 +67,14 @@ impl Reconfig {
             icr: None,
             mode: MotionMode::Immobile,
             revision: 0,
-            odom: Odometry::default(),
+            odom: PoseFilter::new(
+                FusionConfig {
+                    enabled: gyro,
+                    ..FusionConfig::default()
+                },
+                Pose2::default(),
+                0,
+            ),
             measured: Twist2::ZERO,
             last_tick: None,
         }
@@ -106,13 +117,13 @@ impl Reconfig {
 
     /// The odometry pose.
     pub fn pose(&self) -> Pose2 {
-        self.odom.pose
+        self.odom.pose()
     }
 
     /// Covariance of the odometry pose: xx, xy, xθ, yy, yθ, θθ (m², m·rad,
     /// rad²).
     pub fn pose_covariance(&self) -> [f64; 6] {
-        [0.0; 6]
+        self.odom.covariance()
     }
 
     /// The measured twist.
@@ -122,7 +133,7 @@ impl Reconfig {
 
     /// Resets the odometry to `pose`.
     pub fn set_pose(&mut self, pose: Pose2) {
-        self.odom = Odometry::at(pose);
+        self.odom.reset(pose);
     }
 
     /// Checks a mode request against the model in use.
@@ -179,6 +190,7 @@ impl Reconfig {
         control.ik_mut().set_last_headings(&headings);
         let n = control.model().len();
         self.control = Some(control);
+        self.odom.resize(n);
         let summary = format!(
             "reconfigured ({reason}): {old_n} -> {n} wheels, mode {} ({dof} DOF){}",
             self.mode.as_str(),
@@ -227,25 +239,86 @@ impl Reconfig {
     }
 
     /// One control tick: `wanted` through the mode and the wheels, with
-    /// `measured` one entry per wheel of the model. Integrates the
-    /// odometry. Returns the realised twist and each wheel's demand, with
-    /// its id, or `None` without a model.
+    /// `measured` one entry per wheel of the model and `gyros` each
+    /// wheel's latest gyro yaw rate (rad/s, `None` without one). Fuses the
+    /// odometry. Returns the realised twist, each wheel's demand with its
+    /// id, and a gyro outvoted this tick, or `None` without a model.
     pub fn step(
         &mut self,
         wanted: Twist2,
         measured: &[WheelMeasurement],
+        gyros: &[Option<f64>],
         previous: Twist2,
         dt: f64,
-    ) -> Option<(Twist2, Vec<(WheelId, WheelDemand)>)> {
+    ) -> Option<TickResult> {
         let control = self.control.as_mut()?;
+        let dragging = control.solution().drag.is_some();
         let result = control.tick(wanted, measured);
         let realised = result.ik.twist;
+        let input = odometry_input(result.model, measured, result.fk, wanted, dragging);
+        let fused = self.odom.step(dt, &input, gyros);
         if result.fk.used > 0 {
-            self.measured = result.fk.twist;
-            self.odom.integrate(result.fk.twist, dt);
+            self.measured = fused.twist;
         }
         let ids = control.model().wheels().iter().map(|w| w.id.clone());
         let demands = ids.zip(control.demands(previous, dt)).collect();
-        Some((realised, demands))
+        Some(TickResult {
+            realised,
+            demands,
+            outvoted: fused.outvoted,
+        })
+    }
+}
+
+/// What one tick gives the body.
+#[derive(Debug, Clone)]
+pub struct TickResult {
+    /// The twist the wheels were told to realise.
+    pub realised: Twist2,
+    /// Each wheel's demand, with its id.
+    pub demands: Vec<(WheelId, WheelDemand)>,
+    /// A gyro the consensus outvoted this tick (model wheel index).
+    pub outvoted: Option<Outvote>,
+}
+
+/// The wheel odometry's part of a fusion step: the fit, the centroid of the
+/// wheels it used, how far its yaw rate is to be trusted (residuals, and
+/// drag, where wheels slip alike), and whether the robot stands still.
+fn odometry_input(
+    model: &RobotModel,
+    measured: &[WheelMeasurement],
+    fk: &FkOutput,
+    wanted: Twist2,
+    dragging: bool,
+) -> WheelOdometryInput {
+    let used: Vec<usize> = (0..model.len())
+        .filter(|&i| {
+            measured
+                .get(i)
+                .is_some_and(|m| m.valid && m.heading.is_finite())
+                && model.wheels()[i].can_drive()
+        })
+        .collect();
+    let points = used.iter().map(|&i| model.wheels()[i].position());
+    let (centroid, lever) =
+        centroid_and_lever(points.clone().collect::<Vec<_>>()).unwrap_or((Vector2::zeros(), 0.0));
+    let rms = if used.is_empty() {
+        0.0
+    } else {
+        (used.iter().map(|&i| fk.residuals[i].powi(2)).sum::<f64>() / used.len() as f64).sqrt()
+    };
+    let variance = if fk.full_rank {
+        wheel_yaw_variance(rms, lever, dragging)
+    } else {
+        f64::INFINITY
+    };
+    let still = |t: Twist2| t.vx.abs() + t.vy.abs() + t.wz.abs() < 1e-6;
+    let at_rest = used.iter().all(|&i| measured[i].speed.abs() < 1e-3);
+    WheelOdometryInput {
+        twist: fk.twist,
+        centroid,
+        yaw_rate_variance: variance,
+        stationary: still(wanted) && at_rest && !used.is_empty(),
+        valid: fk.used > 0,
     }
 }

@@ -24,9 +24,11 @@ fn check(name: &str) {
             eject_recommended: res.eject_recommended.clone(),
             ejected: res.ejected.clone(),
             detections: res.detections.clone(),
+            tipped: res.tipped,
         }]
     });
     assert_eq!(phases.len(), s.phases.len());
+    assert!(!res.tipped, "{name}: the robot tipped over");
     for (p, spec) in phases.iter().zip(&s.phases) {
         eprintln!(
             "{name}/{}: reached {} in {:.1} s, error {:.3} m {:.3} rad, modes {:?}, peak {:.1} N",
@@ -146,7 +148,7 @@ fn mean(res: &newheel_sim_agent::result::RunResult) -> f64 {
 /// announced, the body plans around it) needs less functional-wheel force
 /// than the naive one (the same failure, silent, with the detectors off:
 /// the body drives on as if the wheel were healthy): a peak and a mean
-/// (while moving) both at least 20 % lower.
+/// (while moving) at least 10 % and 20 % lower.
 #[test]
 fn drag_aware_strategy_lowers_functional_wheel_force() {
     for name in ["steered-drag-4", "steered-drag-3"] {
@@ -163,8 +165,11 @@ fn drag_aware_strategy_lowers_functional_wheel_force() {
             peak(&n),
             mean(&n)
         );
+        // The robust rotation centre (issue 17) gives up the knife edge's
+        // low nominal force for one that survives an ICR error, so the
+        // peak gains less than the mean.
         assert!(
-            peak(&a) < 0.8 * peak(&n),
+            peak(&a) < 0.9 * peak(&n),
             "{name}: aware peak {} N vs naive {} N",
             peak(&a),
             peak(&n)
@@ -226,4 +231,39 @@ fn noisy_sensors_are_deterministic_per_seed() {
     assert_eq!(last(&a).x.to_bits(), last(&b).x.to_bits());
     assert_ne!(last(&a).x.to_bits(), last(&c).x.to_bits());
     assert!(r1.reached && r2.reached, "{r1:?} {r2:?}");
+}
+
+/// Issue 17: the drag plan's force shares reach the motors. In the drag
+/// scenarios each functional wheel's mean longitudinal force, while the
+/// robot moves, is within 20 % of the mean share the body planned for it,
+/// or within 1.2 N for a small share (a wheel's own rolling resistance,
+/// 0.9 N here, and the accelerations are then a fifth of it).
+#[test]
+fn functional_wheels_carry_their_planned_share_of_the_drag() {
+    for name in ["steered-drag-4", "dead-drag-4"] {
+        let s = Scenario::load(name).unwrap();
+        let (res, _) = run_fast(&s, &mut |_, _| {}).unwrap();
+        for w in &res.wheels {
+            eprintln!(
+                "{name}/{}: planned {:.2} N, measured {:.2} N",
+                w.id, w.planned_force_n, w.longitudinal_force_n
+            );
+        }
+        let carrying: Vec<_> = res
+            .wheels
+            .iter()
+            .filter(|w| w.planned_force_n.abs() > 1.0)
+            .collect();
+        assert!(!carrying.is_empty(), "{name}: no wheel was planned a share");
+        for w in carrying {
+            let err = (w.longitudinal_force_n - w.planned_force_n).abs();
+            assert!(
+                err <= (0.2 * w.planned_force_n.abs()).max(1.2),
+                "{name}/{}: planned {:.2} N, measured {:.2} N",
+                w.id,
+                w.planned_force_n,
+                w.longitudinal_force_n
+            );
+        }
+    }
 }

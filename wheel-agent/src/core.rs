@@ -486,10 +486,7 @@ impl WheelCore {
                     refused: self.refused,
                     // The gyro rides on the steering link: it reads the
                     // body's yaw rate plus the steering rate.
-                    yaw_rate: s
-                        .gyro_z
-                        .map(|g| g - s.steer_rate)
-                        .filter(|w| w.is_finite()),
+                    yaw_rate: s.gyro_z.map(|g| g - s.steer_rate).filter(|w| w.is_finite()),
                 },
             });
         }

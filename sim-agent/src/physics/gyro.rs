@@ -102,7 +102,11 @@ mod tests {
         let mut g = Gyro::new(GyroModel::default(), 7);
         let n = 20_000;
         let mean: f64 = (0..n).map(|k| g.read(k as f64 * 0.01, 0.3)).sum::<f64>() / n as f64;
-        assert!((mean - 0.3 - g.bias).abs() < 0.002, "{mean} vs bias {}", g.bias);
+        assert!(
+            (mean - 0.3 - g.bias).abs() < 0.002,
+            "{mean} vs bias {}",
+            g.bias
+        );
         assert!(g.bias.abs() < 0.05);
     }
 

@@ -303,8 +303,14 @@ fn contact(
     // soft constraint towards a / (b − c) with damping c (b − c) / b.
     let tyre_c = (LONGITUDINAL_DAMPING * m.load).max(1e-9);
     let gain = m.limits.max_drive_force / SERVO_SPEED_BAND_MPS;
-    let v_cmd = m.cmd.drive_speed.clamp(-m.limits.max_speed, m.limits.max_speed);
-    let ff = m.cmd.drive_force.clamp(-m.limits.max_drive_force, m.limits.max_drive_force);
+    let v_cmd = m
+        .cmd
+        .drive_speed
+        .clamp(-m.limits.max_speed, m.limits.max_speed);
+    let ff = m
+        .cmd
+        .drive_force
+        .clamp(-m.limits.max_drive_force, m.limits.max_drive_force);
     let inertia = ROTOR_MASS_KG / dt;
     let servo_a = inertia * m.rim_speed + ff + gain * v_cmd;
     let servo_b = inertia + gain + tyre_c;

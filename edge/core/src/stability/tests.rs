@@ -32,7 +32,11 @@ fn the_hull_drops_inner_and_collinear_points() {
         .collect();
     let h = convex_hull(&pts);
     assert_eq!(h.len(), 3, "{h:?}");
-    assert_relative_eq!(signed_margin(&h, Vector2::new(1.0, 0.3)), 0.3, epsilon = 1e-12);
+    assert_relative_eq!(
+        signed_margin(&h, Vector2::new(1.0, 0.3)),
+        0.3,
+        epsilon = 1e-12
+    );
     assert!(signed_margin(&h, Vector2::new(1.0, -0.2)) < 0.0);
 }
 
@@ -68,7 +72,13 @@ fn a_square_may_drop_a_corner_only_while_its_modules_balance_it() {
 #[test]
 fn an_off_centre_cog_refuses_the_ejection_on_its_side() {
     // asym5's layout with the body's weight towards the rear right.
-    let pts = [(0.45, 0.1), (0.2, 0.35), (-0.3, 0.3), (-0.35, -0.25), (0.15, -0.3)];
+    let pts = [
+        (0.45, 0.1),
+        (0.2, 0.35),
+        (-0.3, 0.3),
+        (-0.35, -0.25),
+        (0.15, -0.3),
+    ];
     let m = model(&pts, 15.0, (-0.15, -0.15));
     assert!(check_ejection(&m, &id("w4"), STABILITY_MARGIN_M).is_err());
     assert!(check_ejection(&m, &id("w1"), STABILITY_MARGIN_M).is_ok());

@@ -83,7 +83,9 @@ pub(super) fn recommend_ejections(
         let (best, refused) = best_ejection(model, req, terrain);
         match best {
             Some((id, without)) => {
-                notes.push(format!("eject {id}: it leaves {dof} DOF; without it {without}"));
+                notes.push(format!(
+                    "eject {id}: it leaves {dof} DOF; without it {without}"
+                ));
                 advice.eject.push((
                     id,
                     EjectReason::Immobilises {
@@ -94,7 +96,9 @@ pub(super) fn recommend_ejections(
             }
             None if !refused.is_empty() => {
                 for r in &refused {
-                    notes.push(format!("keep it: {r}; with {dof} DOF the robot stops and asks"));
+                    notes.push(format!(
+                        "keep it: {r}; with {dof} DOF the robot stops and asks"
+                    ));
                 }
                 advice.stop = true;
             }
@@ -186,7 +190,10 @@ fn best_ejection(
             best = Some((w.id.clone(), sol, dead));
         }
     }
-    (best.and_then(|(id, d, _)| (d > 0).then_some((id, d))), refused)
+    (
+        best.and_then(|(id, d, _)| (d > 0).then_some((id, d))),
+        refused,
+    )
 }
 
 fn solve_mode_without_ejection(

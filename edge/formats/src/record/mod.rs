@@ -113,6 +113,10 @@ pub enum RecordError {
 }
 
 /// One thing that happened, to be recorded.
+// A status is the big variant (about 300 bytes on the stack): it comes at
+// 10 Hz, the small ones at the control rate, and a recorder queue of a few
+// hundred events is a few hundred kB; boxing it would buy nothing.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq)]
 pub enum Event {
     /// A status of the recorded robot (also yields odometry, mode changes,
