@@ -42,6 +42,7 @@ pub mod detect;
 pub mod discovery;
 pub mod event;
 pub mod faults;
+mod fusion;
 pub mod intent;
 pub mod reconfig;
 pub mod ros;

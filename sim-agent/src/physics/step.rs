@@ -297,26 +297,13 @@ fn contact(
     let kt = across.dot(&(kmat * across));
     let damping = CORNERING_STIFFNESS * m.load / vc.norm().max(SLIP_SPEED_FLOOR);
     let gamma = 1.0 / (damping * dt).max(1e-12);
-    // Servo and tyre in series, implicit in the rim speed:
-    // m_r (v⁺ − v)/dt = F_ff + K (v_cmd − v⁺) − c (v⁺ − v_ground) gives
-    // v⁺ = (a + c·v_ground) / b, so the tyre force c (v⁺ − v_ground) is a
-    // soft constraint towards a / (b − c) with damping c (b − c) / b.
-    let tyre_c = (LONGITUDINAL_DAMPING * m.load).max(1e-9);
-    let gain = m.limits.max_drive_force / SERVO_SPEED_BAND_MPS;
-    let v_cmd = m
-        .cmd
-        .drive_speed
-        .clamp(-m.limits.max_speed, m.limits.max_speed);
-    let ff = m
-        .cmd
-        .drive_force
-        .clamp(-m.limits.max_drive_force, m.limits.max_drive_force);
-    let inertia = ROTOR_MASS_KG / dt;
-    let servo_a = inertia * m.rim_speed + ff + gain * v_cmd;
-    let servo_b = inertia + gain + tyre_c;
-    let v_target = servo_a / (servo_b - tyre_c);
-    let c_eff = tyre_c * (servo_b - tyre_c) / servo_b;
-    let gamma_l = 1.0 / (c_eff * dt).max(1e-12);
+    let Servo {
+        a: servo_a,
+        b: servo_b,
+        tyre_c,
+        v_target,
+        gamma_l,
+    } = servo(m, dt);
     let cap = ground.mu * m.load * dt;
     Some(Contact {
         k,
@@ -377,5 +364,44 @@ fn solve_contacts(modules: &mut [Module], contacts: &[Contact], body: &mut Motio
             let d = acc - old;
             body.push(c.r, c.along * d.x + c.across * d.y);
         }
+    }
+}
+
+/// The drive servo and the tyre of a rolling wheel, implicit in the rim
+/// speed (see [`Contact`]).
+struct Servo {
+    a: f64,
+    b: f64,
+    tyre_c: f64,
+    v_target: f64,
+    gamma_l: f64,
+}
+
+fn servo(m: &Module, dt: f64) -> Servo {
+    // Servo and tyre in series, implicit in the rim speed:
+    // m_r (v⁺ − v)/dt = F_ff + K (v_cmd − v⁺) − c (v⁺ − v_ground) gives
+    // v⁺ = (a + c·v_ground) / b, so the tyre force c (v⁺ − v_ground) is a
+    // soft constraint towards a / (b − c) with damping c (b − c) / b.
+    let tyre_c = (LONGITUDINAL_DAMPING * m.load).max(1e-9);
+    let gain = m.limits.max_drive_force / SERVO_SPEED_BAND_MPS;
+    let v_cmd = m
+        .cmd
+        .drive_speed
+        .clamp(-m.limits.max_speed, m.limits.max_speed);
+    let ff = m
+        .cmd
+        .drive_force
+        .clamp(-m.limits.max_drive_force, m.limits.max_drive_force);
+    let inertia = ROTOR_MASS_KG / dt;
+    let servo_a = inertia * m.rim_speed + ff + gain * v_cmd;
+    let servo_b = inertia + gain + tyre_c;
+    let v_target = servo_a / (servo_b - tyre_c);
+    let c_eff = tyre_c * (servo_b - tyre_c) / servo_b;
+    Servo {
+        a: servo_a,
+        b: servo_b,
+        tyre_c,
+        v_target,
+        gamma_l: 1.0 / (c_eff * dt).max(1e-12),
     }
 }

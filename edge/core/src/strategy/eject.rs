@@ -106,14 +106,26 @@ pub(super) fn recommend_ejections(
         }
         advice.refused.extend(refused);
     }
-    let Some(plan) = drag else {
-        return advice;
-    };
+    if let Some(plan) = drag {
+        drag_ejection(model, plan, &mut advice, notes);
+    }
+    advice
+}
+
+/// The drag half of the advice: eject the heaviest dragged wheel once it
+/// needs more than [`EJECT_MARGIN`] of a functional wheel's force, unless
+/// the robot would tip without it.
+fn drag_ejection(
+    model: &RobotModel,
+    plan: &DragPlan,
+    advice: &mut EjectAdvice,
+    notes: &mut Vec<String>,
+) {
     // Translation is the motion the robot cannot do without; rotation can
     // always be made about the best centre.
     let needed = plan.peak_force_translate;
     if needed <= EJECT_MARGIN * plan.capacity {
-        return advice;
+        return;
     }
     // The heaviest dragged wheel is the liability.
     let heaviest = plan.dragged.iter().max_by(|&&a, &&b| {
@@ -122,11 +134,11 @@ pub(super) fn recommend_ejections(
         la.total_cmp(&lb)
     });
     let Some(&i) = heaviest else {
-        return advice;
+        return;
     };
     let id = model.wheels()[i].id.clone();
     if advice.eject.iter().any(|(e, _)| e == &id) {
-        return advice;
+        return;
     }
     match check_ejection(model, &id, STABILITY_MARGIN_M) {
         Ok(_) => {
@@ -158,7 +170,6 @@ pub(super) fn recommend_ejections(
             advice.refused.push(unstable);
         }
     }
-    advice
 }
 
 /// The failed wheel whose removal leaves the most DOF, and that DOF,

@@ -28,12 +28,14 @@
 
 pub mod drag;
 mod eject;
+mod front;
 pub mod loads;
 pub mod robust;
 mod solution;
 
 pub use drag::{DragProblem, ForceAllocator, TerrainParams, locked_wheel_force};
 pub use eject::{EJECT_MARGIN, EjectReason};
+pub use front::front_frame_command;
 pub use loads::{level_loads, static_loads};
 pub use robust::{CentreChoice, CentreComparison, ICR_ERROR_M, ROBUST_TOLERANCE};
 pub use solution::{DragPlan, ModeError, ModeSolution, solve_mode};

@@ -6,6 +6,7 @@ use newheel_schemas::{ModeRequest, MotionMode, Sig, Twist2, Vec2, WheelId};
 
 use super::drag::{DragProblem, TerrainParams};
 use super::eject::{EjectReason, recommend_ejections};
+use super::front::{front_frame_command, front_reach};
 use super::loads::level_loads;
 use super::robust::{CentreChoice, ICR_ERROR_M, away_centre};
 use crate::geom::{twist_at_origin, unit, v2, wrap_angle};
@@ -241,7 +242,6 @@ pub fn solve_mode(
         return Err(ModeError::BadIcr(p.x, p.y));
     }
     let icr = icr.map(v2);
-    let radius = model.characteristic_radius();
     let mut notes = Vec::new();
     let (feasible, forced) = feasible_set(model, req, icr, &mut notes)?;
     let actuated = feasible.actuated_dof(&actuator_rows(model));
@@ -292,25 +292,7 @@ pub fn solve_mode(
         (Some(plan), MotionMode::DeadDrag, None) => plan.rotation_centre,
         _ => centre,
     };
-    let centre_reach = model
-        .wheels()
-        .iter()
-        .map(|w| (w.position() - centre).norm())
-        .fold(0.0, f64::max);
-    // The lateral-to-yaw length of the front frame: the reach from the
-    // centre, so a full-scale lateral command spins the farthest wheel at
-    // the full-scale speed and never past it.
-    let remap_radius = if matches!(shape, Feasible::Line { .. }) {
-        centre_reach.max(0.05)
-    } else {
-        radius
-    };
-    if matches!(shape, Feasible::Line { .. }) && !matches!(mode, MotionMode::Immobile) {
-        notes.push(format!(
-            "front frame: vx along {front:.3} rad through ({:.3}, {:.3}) m; vy becomes yaw rate vy / {remap_radius:.3} m",
-            centre.x, centre.y
-        ));
-    }
+    let (centre_reach, remap_radius) = front_reach(model, shape, mode, centre, front, &mut notes);
     Ok(ModeSolution {
         centre_reach,
         requested: req,
@@ -523,25 +505,6 @@ fn best_drag_motion(
 }
 
 impl ModeSolution {
-    /// The relocated front commands are read in, in the line modes
-    /// (Ackermann, tricycle, diff and dead drag: the ICR on one axle
-    /// line); `None` where commands are in the body frame.
-    pub fn front_frame(&self) -> Option<newheel_schemas::FrontFrame> {
-        match self.feasible.shape() {
-            Feasible::Line { .. } if !matches!(self.mode, MotionMode::Immobile) => {
-                Some(newheel_schemas::FrontFrame {
-                    origin: Vec2 {
-                        x: self.centre.x,
-                        y: self.centre.y,
-                    },
-                    heading: self.front,
-                    remap_radius: self.remap_radius,
-                })
-            }
-            _ => None,
-        }
-    }
-
     /// Feasible DOF (0 when nothing can drive).
     pub fn dof(&self) -> u8 {
         if matches!(self.mode, MotionMode::Immobile) {
@@ -589,29 +552,6 @@ impl ModeSolution {
             }
         }
     }
-
-    /// The front's heading on an axle line of direction `line` rad: the
-    /// mode's front when it lies along that line, else the line itself.
-    fn front_heading(&self, line: f64) -> f64 {
-        if wrap_angle(self.front - line).abs() < 1e-6
-            || (wrap_angle(self.front - line).abs() - std::f64::consts::PI).abs() < 1e-6
-        {
-            self.front
-        } else {
-            line
-        }
-    }
-}
-
-/// A front-frame command (paper V-B): the speed along the front, m/s, and
-/// the yaw rate ω = wz + vy / `remap_radius`, rad/s.
-pub fn front_frame_command(cmd: Twist2, remap_radius: f64) -> (f64, f64) {
-    let l = if remap_radius.is_finite() && remap_radius > 0.0 {
-        remap_radius
-    } else {
-        1.0
-    };
-    (cmd.vx, cmd.wz + cmd.vy / l)
 }
 
 #[cfg(test)]
