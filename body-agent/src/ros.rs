@@ -35,6 +35,36 @@ pub struct RosNames {
 /// with no residual is still not perfect).
 pub const VARIANCE_FLOOR: f64 = 1e-4;
 
+/// The 6×6 pose covariance of ROS from the status's fused x, y, yaw
+/// upper triangle (xx, xy, xθ, yy, yθ, θθ) over [`VARIANCE_FLOOR`]; z,
+/// roll and pitch are not estimated (1e6).
+fn fused_pose_covariance(c: [f64; 6]) -> Covariance {
+    let mut cov = Covariance::diagonal([
+        VARIANCE_FLOOR,
+        VARIANCE_FLOOR,
+        1e6,
+        1e6,
+        1e6,
+        VARIANCE_FLOOR,
+    ]);
+    let [xx, xy, xt, yy, yt, tt] = c;
+    for (r, k, v) in [
+        (0, 0, xx),
+        (0, 1, xy),
+        (0, 5, xt),
+        (1, 1, yy),
+        (1, 5, yt),
+        (5, 5, tt),
+    ] {
+        let v = if v.is_finite() { v } else { 1e6 };
+        cov.0[r * 6 + k] += v;
+        if r != k {
+            cov.0[k * 6 + r] += v;
+        }
+    }
+    cov
+}
+
 /// The face's state: each drive joint's integrated angle.
 #[derive(Debug, Clone)]
 pub struct RosFace {
@@ -88,8 +118,10 @@ impl RosFace {
         })
     }
 
-    /// `odom` → `base_link` with the status's pose and twist; the
-    /// covariance grows with the wheels' forward-kinematics residuals.
+    /// `odom` → `base_link` with the status's pose and twist; the pose's
+    /// covariance is the fused odometry's (wheels and gyros) over the
+    /// floor, the twist's grows with the wheels' forward-kinematics
+    /// residuals.
     pub fn odometry(&self, st: &RobotStatus, stamp: Time) -> Odometry {
         let online: Vec<f64> = st
             .wheels
@@ -105,6 +137,7 @@ impl RosFace {
         let var = VARIANCE_FLOOR + mean_sq;
         // z, roll and pitch are not estimated: a large variance says so.
         let cov = Covariance::diagonal([var, var, 1e6, 1e6, 1e6, var]);
+        let pose_cov = fused_pose_covariance(st.pose_covariance);
         Odometry {
             header: self.header(stamp, "odom"),
             child_frame_id: self.frame("base_link"),
@@ -117,7 +150,7 @@ impl RosFace {
                     },
                     orientation: Quaternion::yaw(st.pose.theta),
                 },
-                covariance: cov,
+                covariance: pose_cov,
             },
             twist: TwistWithCovariance {
                 twist: Twist {

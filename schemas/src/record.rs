@@ -164,7 +164,9 @@ fn robot_status() -> (&'static str, Value) {
                 "states": int("wheel states refused"),
                 "cmd_vel": int("cmd_vel twists refused"),
                 "commands": int("commands answered with an error"),
-                "announcements": int("wheel announcements refused")}}
+                "announcements": int("wheel announcements refused")}},
+            "front": {"type": ["object", "null"], "description": "the front frame commands are read in while a stuck steering relocates it: origin (body frame, m), heading (rad), remap_radius (m: vy becomes yaw rate vy / remap_radius); null in the body frame"},
+            "pose_covariance": {"type": "array", "items": {"type": "number"}, "description": "covariance of pose (x, y, theta) upper triangle: xx, xy, xtheta, yy, ytheta, thetatheta in m^2, m rad, rad^2"}
         }),
     )
 }
@@ -205,7 +207,8 @@ fn wheel_state() -> (&'static str, Value) {
             "failures": failures(),
             "info_rev": int("revision of the wheel's info"),
             "refused": int("setpoints refused since the agent started"),
-            "hw_ignored": int("messages the hardware bus ignored since start (malformed, wrong length, unknown id)")
+            "hw_ignored": int("messages the hardware bus ignored since start (malformed, wrong length, unknown id)"),
+            "yaw_rate": {"type": ["number", "null"], "description": "the body's yaw rate the module's gyro implies (gyro minus steering rate), rad/s; null without a gyro"}
         }),
     )
 }

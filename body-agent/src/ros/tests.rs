@@ -116,10 +116,20 @@ fn odometry_and_tf_are_odom_to_base_link_with_the_prefix() {
     assert!((odom.pose.pose.orientation.z - (0.25f64).sin()).abs() < 1e-12);
     assert_eq!(odom.twist.twist.angular.z, 0.3);
     assert_eq!(odom.pose.covariance.0[0], VARIANCE_FLOOR);
-    // Residuals widen it.
+    // Residuals widen the twist's.
     let mut slipping = st.clone();
     slipping.wheels[0].residual = 0.1;
-    assert!(f.odometry(&slipping, Time::default()).pose.covariance.0[0] > 0.004);
+    assert!(f.odometry(&slipping, Time::default()).twist.covariance.0[0] > 0.004);
+    // The pose carries the fused estimate's covariance, symmetric.
+    let mut fused = st.clone();
+    fused.pose_covariance = [0.01, 0.002, 0.0, 0.02, 0.001, 0.05];
+    let c = f.odometry(&fused, Time::default()).pose.covariance.0;
+    assert_eq!(c[0], VARIANCE_FLOOR + 0.01);
+    assert_eq!(c[1], 0.002);
+    assert_eq!(c[6], 0.002);
+    assert_eq!(c[35], VARIANCE_FLOOR + 0.05);
+    assert_eq!(c[11], 0.001);
+    assert_eq!(c[31], 0.001);
     let tf = f.tf(&st, Time::default());
     assert_eq!(tf.transforms[0].child_frame_id, "robot_a/base_link");
     assert_eq!(f.topic("cmd_vel"), "/r1/cmd_vel");
