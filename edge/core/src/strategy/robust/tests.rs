@@ -208,10 +208,12 @@ proptest! {
     }
 }
 
-/// The comparison table of the report and the cost of `solve_mode`:
-/// `cargo test --release -p newheel-core -- --ignored --nocapture centre_table`.
+/// The comparison table of BENCHMARKS.md (printed with `cargo test
+/// --release -p newheel-core -- --nocapture centre_table`), and the order
+/// it must show: under ICR error the robust centre is never worse than the
+/// knife edge, and no worse than the paper's centre beyond the robust
+/// rule's tolerance.
 #[test]
-#[ignore]
 fn centre_table() {
     println!(
         "| layout | rule | centre x, y (m) | nominal peak (N) | worst peak, {ICR_ERROR_M} m disc (N) |"
@@ -233,6 +235,11 @@ fn centre_table() {
                 c.centre.x, c.centre.y, c.peak_n, c.worst_peak_n
             );
         }
+        assert!(d.robust.worst_peak_n <= d.knife_edge.worst_peak_n, "{name}");
+        assert!(
+            d.robust.worst_peak_n <= d.away.worst_peak_n * (1.0 + ROBUST_TOLERANCE),
+            "{name}"
+        );
         let runs = 20;
         let t0 = std::time::Instant::now();
         for _ in 0..runs {
