@@ -63,8 +63,12 @@ pub const CORNERING_STIFFNESS: f64 = 10.0;
 pub const LONGITUDINAL_DAMPING: f64 = 100.0;
 /// The drive servo's speed gain, as the speed error, m/s, at which it
 /// asks for its whole force limit: a torque-limited speed loop, gain
-/// `max_drive_force / SERVO_SPEED_BAND_MPS` N per m/s.
-pub const SERVO_SPEED_BAND_MPS: f64 = 0.1;
+/// `max_drive_force / SERVO_SPEED_BAND_MPS` N per m/s. Soft enough that
+/// the force feed-forward, not the speed error, sets how a drag is shared
+/// (the functional wheels carry their planned shares within 20 %), stiff
+/// enough that a dead module is found within 0.5 s on sand (at 0.1 m/s it
+/// took 0.54 s; at 0.08 m/s 0.28 s).
+pub const SERVO_SPEED_BAND_MPS: f64 = 0.08;
 /// Reflected inertia of a module's rotor, gearbox and wheel at the rim,
 /// kg (J / r²).
 pub const ROTOR_MASS_KG: f64 = 0.3;
@@ -135,8 +139,13 @@ pub struct Module {
     pub load: f64,
     /// Contact force of the last step, world frame, N.
     pub force: Vector2<f64>,
-    /// Drive force along the wheel of the last step, N.
+    /// Drive force along the wheel of the last step (what the ground
+    /// took), N.
     pub drive_force: f64,
+    /// The drive motor's force at the rim of the last step, N: the tyre's
+    /// force plus what spun the rotor up. It differs from `drive_force`
+    /// while the tyre slides (the ground takes at most μ·N).
+    pub motor_force: f64,
     /// Mechanical energy spent by its drive motor so far, J.
     pub energy: f64,
     /// Its yaw-rate gyro, on the steering link.
@@ -163,6 +172,7 @@ impl Module {
             load: 0.0,
             force: Vector2::zeros(),
             drive_force: 0.0,
+            motor_force: 0.0,
             energy: 0.0,
             gyro,
             seq: 0,
@@ -189,7 +199,7 @@ impl Module {
                 self.limits.max_drive_force * per_newton
             }
         } else {
-            self.drive_force.abs() * per_newton
+            self.motor_force.abs() * per_newton
         }
     }
 

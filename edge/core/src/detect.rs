@@ -261,8 +261,8 @@ impl BodyDetectors {
             .iter()
             .flatten()
             .fold(Sums::default(), |acc, s| acc.plus(s));
-        // The worst candidate whose leave-one-out fit the others agree with.
-        let mut worst: Option<(usize, f64)> = None;
+        // The candidate whose exclusion leaves the others most consistent.
+        let mut worst: Option<(usize, f64, f64)> = None;
         let mut judged = vec![false; obs.len()];
         for (i, o) in obs.iter().enumerate() {
             let Some(own) = &sums[i] else { continue };
@@ -284,22 +284,28 @@ impl BodyDetectors {
             if expected.abs() < cfg.fk_min_speed {
                 continue;
             }
-            if !others_agree(&cfg, xi, i, obs, &sums) {
+            let Some(disagreement) = others_disagreement(&cfg, xi, i, obs, &sums) else {
                 continue;
-            }
+            };
             judged[i] = true;
             let residual = (o.speed - expected).abs();
             let ratio = residual / expected.abs();
+            // Fix (a three-wheeler blamed a healthy wheel for a locked
+            // one): the largest residual used to win, but on three wheels
+            // the two-wheel fit that keeps the locked wheel still passes
+            // the agreement check, and it predicts the healthy third wheel
+            // far off. The wheel whose exclusion leaves the others most
+            // consistent is the one that explains the data.
             if ratio >= cfg.fk_ratio
                 && residual >= cfg.fk_min_residual
-                && worst.is_none_or(|(_, r)| ratio > r)
+                && worst.is_none_or(|(_, _, d)| disagreement < d)
             {
-                worst = Some((i, ratio));
+                worst = Some((i, ratio, disagreement));
             }
         }
         for (i, onset) in self.onset.iter_mut().enumerate() {
             match worst {
-                Some((w, ratio)) if w == i => {
+                Some((w, ratio, _)) if w == i => {
                     let held = now - *onset.fk.get_or_insert(now);
                     if held >= cfg.fk_persist_s {
                         out.push(BodyDetection {
@@ -324,25 +330,32 @@ impl BodyDetectors {
     }
 }
 
-/// Whether every other rolling wheel's measured velocity agrees with the
-/// twist `xi` fitted without wheel `skip`.
-fn others_agree(
+/// How far the other rolling wheels' measured velocities are from the
+/// twist `xi` fitted without wheel `skip`: the largest disagreement as a
+/// fraction of its allowance, `None` when one exceeds it.
+fn others_disagreement(
     cfg: &BodyDetectorConfig,
     xi: (f64, f64, f64),
     skip: usize,
     obs: &[Observation],
     sums: &[Option<Sums>],
-) -> bool {
-    obs.iter().enumerate().all(|(j, oj)| {
+) -> Option<f64> {
+    let mut worst: f64 = 0.0;
+    for (j, oj) in obs.iter().enumerate() {
         if j == skip || sums[j].is_none() {
-            return true;
+            continue;
         }
         let (qx, qy) = contact_velocity(xi, oj);
         let (sj, cj) = oj.heading.sin_cos();
         let (ex, ey) = (oj.speed * cj - qx, oj.speed * sj - qy);
-        (ex * ex + ey * ey).sqrt()
-            <= cfg.fk_agree_mps + cfg.fk_agree_ratio * (qx * qx + qy * qy).sqrt()
-    })
+        let allowed = cfg.fk_agree_mps + cfg.fk_agree_ratio * (qx * qx + qy * qy).sqrt();
+        let d = (ex * ex + ey * ey).sqrt() / allowed.max(1e-12);
+        if d.is_nan() || d > 1.0 {
+            return None;
+        }
+        worst = worst.max(d);
+    }
+    Some(worst)
 }
 #[cfg(test)]
 mod tests {
@@ -414,6 +427,43 @@ mod tests {
         );
         assert!(k as f64 * DT <= 0.2);
         assert!(hits.iter().all(|(_, h)| h.index == 2), "{hits:?}");
+    }
+
+    /// Regression (a three-wheeler blamed a healthy wheel for a locked
+    /// one): triangle3 on sand 0.1 s after w2 (index 1) died, as the body
+    /// saw it. The two-wheel fit that keeps the locked w2 still passes the
+    /// agreement check and predicts w3 at 2.6 times its residual, so the
+    /// largest-residual rule flagged w3.
+    #[test]
+    fn a_three_wheeler_with_a_locked_wheel_blames_it_not_a_healthy_one() {
+        let wheel = |x, y, heading, speed, target_heading, target_speed| Observation {
+            x,
+            y,
+            heading,
+            speed,
+            heading_rate: 0.2,
+            target_heading,
+            target_speed,
+            valid: true,
+            can_drive: true,
+            can_steer: true,
+        };
+        let obs = [
+            wheel(0.35, 0.0, 0.99486, 0.41834, 0.99281, 0.43307),
+            wheel(-0.175, 0.303109, 1.00911, 0.00176, 1.00571, 0.56759),
+            wheel(-0.175, -0.303109, 1.23767, 0.48357, 1.23134, 0.50836),
+        ];
+        let mut d = BodyDetectors::new(BodyDetectorConfig::default(), 3);
+        let mut hits = Vec::new();
+        for k in 0..20 {
+            d.step(k as f64 * DT, &obs, &mut hits);
+        }
+        assert!(!hits.is_empty(), "the locked wheel was not found");
+        assert!(
+            hits.iter()
+                .all(|h| h.index == 1 && h.kind == FailureKind::Drive),
+            "a healthy wheel was blamed: {hits:?}"
+        );
     }
 
     #[test]

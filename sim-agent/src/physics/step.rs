@@ -174,10 +174,10 @@ pub fn step(robot: &mut Robot, terrain: &Terrain, dt: f64) {
         m.force = (c.along * m.impulse.x + c.across * m.impulse.y) / dt;
         m.drive_force = m.impulse.x / dt;
         if c.drives {
-            // The rim after the step: the servo's implicit solve at the
-            // contact's final speed.
             let v = body.at(c.r).dot(&c.along);
-            m.rim_speed = (c.servo_a + c.tyre_c * v) / c.servo_b;
+            (m.rim_speed, m.motor_force) = rotor(m, c, v, dt);
+        } else {
+            m.motor_force = 0.0;
         }
         if m.drives() {
             m.energy += (m.drive_force * m.rim_speed).max(0.0) * dt;
@@ -364,6 +364,41 @@ fn solve_contacts(modules: &mut [Module], contacts: &[Contact], body: &mut Motio
             let d = acc - old;
             body.push(c.r, c.along * d.x + c.across * d.y);
         }
+    }
+}
+
+/// The rim speed after the step and the motor's force, N.
+///
+/// While the tyre grips: the servo's implicit solve at the contact's
+/// final speed `v_ground` (the rim is what the tyre law says, exactly what
+/// odometry should read). Once the ground took less than the tyre law asks
+/// (the friction circle or the drive's force limit clipped the impulse),
+/// the rotor's own balance: m_r (v⁺ − v)/dt = F_motor − F_tyre, with
+/// F_motor the servo's F_ff + K (v_cmd − v⁺) within the force limit.
+///
+/// Fix (a slipping tyre stalled the motor): the rim used to follow the
+/// tyre law even when the impulse had been clipped, so a healthy drive
+/// pushing harder than μ·N stood still at full current, like a seized
+/// one, and the wheel's stall detector flagged it. It now spins up on what
+/// the ground does not take.
+fn rotor(m: &Module, c: &Contact, v_ground: f64, dt: f64) -> (f64, f64) {
+    let tyre = m.drive_force;
+    let inertia = ROTOR_MASS_KG / dt;
+    let clipped =
+        m.impulse.norm() >= c.cap * (1.0 - 1e-6) || m.impulse.x.abs() >= c.fmax * (1.0 - 1e-6);
+    if !clipped {
+        let rim = (c.servo_a + c.tyre_c * v_ground) / c.servo_b;
+        return (rim, tyre + inertia * (rim - m.rim_speed));
+    }
+    let gain = c.servo_b - inertia - c.tyre_c;
+    let lim = m.limits.max_drive_force;
+    let free = (c.servo_a - tyre) / (inertia + gain);
+    let servo = c.servo_a - inertia * m.rim_speed - gain * free;
+    if servo.abs() <= lim {
+        (free, servo)
+    } else {
+        let motor = servo.clamp(-lim, lim);
+        (m.rim_speed + (motor - tyre) / inertia, motor)
     }
 }
 

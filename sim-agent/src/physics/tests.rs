@@ -24,7 +24,16 @@ fn driving_straight_moves_at_the_rim_speed() {
     for _ in 0..2000 {
         step(&mut r, &t, 1e-3);
     }
-    assert!((r.velocity.x - 0.5).abs() < 1e-3, "{:?}", r.velocity);
+    // The drive is a proportional speed servo: without a force
+    // feed-forward it droops by the rolling resistance over its gain
+    // (0.015 × 37 N / 400 N·s/m ≈ 1.4 mm/s on concrete, plus tyre slip).
+    let rim = r.modules.iter().map(|m| m.rim_speed).sum::<f64>() / 4.0;
+    assert!(rim < 0.5 && rim > 0.495, "rim {rim}");
+    assert!(
+        (r.velocity.x - rim).abs() < 1e-3,
+        "{:?} vs rim {rim}",
+        r.velocity
+    );
     assert!(r.velocity.y.abs() < 1e-6 && r.omega.abs() < 1e-6);
     // ~0.5 m/s for the last ~1.7 s after the ramp.
     assert!(r.pose.x > 0.8 && r.pose.x < 1.0, "{}", r.pose.x);
@@ -156,4 +165,41 @@ fn ejected_module_stays_behind() {
     }
     assert_eq!(r.module_world(0), left);
     assert!(r.pose.x > 0.2);
+}
+
+/// Regression (a slipping tyre stalled the motor): front wheels pulling
+/// forward and rear wheels backward, each with more force (40 N) than the
+/// ground can take (μ·N ≈ 34 N on sand). The tyres slide and the
+/// rims spin up to near their commands; they used to stand still at the
+/// friction force, a healthy drive that read like a seized one.
+#[test]
+fn a_drive_pushing_past_the_grip_spins_its_rim_instead_of_stalling() {
+    let mut r = square();
+    for m in &mut r.modules {
+        m.cmd.drive_speed = if m.mount.x > 0.0 { 0.5 } else { -0.5 };
+    }
+    let t = Terrain::level(Preset::Sand);
+    for _ in 0..1000 {
+        step(&mut r, &t, 1e-3);
+    }
+    assert!(
+        r.velocity.norm() < 0.01 && r.omega.abs() < 0.01,
+        "{:?}",
+        r.velocity
+    );
+    for m in &r.modules {
+        let friction = t.at(0.0, 0.0).mu * m.load;
+        assert!(
+            m.rim_speed * m.cmd.drive_speed > 0.4 * 0.5,
+            "{}: rim {}",
+            m.id,
+            m.rim_speed
+        );
+        assert!(
+            (m.drive_force.abs() - friction).abs() < 0.05 * friction,
+            "{}",
+            m.drive_force
+        );
+        assert!(m.motor_force.abs() <= m.limits.max_drive_force + 1e-9);
+    }
 }
