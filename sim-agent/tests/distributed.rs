@@ -8,8 +8,14 @@ use newheel_sim_agent::distributed::{Options, run_distributed};
 use newheel_sim_agent::run::run_fast;
 use newheel_sim_agent::scenario::Scenario;
 
+/// One real-time distributed run at a time: each starts a simulator, a
+/// body and four wheel agents that must keep their control periods, and
+/// two of them at once on this 2-core machine starve each other.
+static ONE_AT_A_TIME: tokio::sync::Mutex<()> = tokio::sync::Mutex::const_new(());
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn omni_4_distributed_ends_where_fast_mode_does() {
+    let _serial = ONE_AT_A_TIME.lock().await;
     let s = Scenario::load("omni-4").unwrap();
     let (fast, _) = run_fast(&s, &mut |_, _| {}).unwrap();
     let opts = Options {
@@ -71,6 +77,7 @@ const DISTRIBUTED_DRAG_WITHIN_M: f64 = 0.3;
 /// shared machine): `sim-agent detection` measures the latency.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_silent_drive_failure_is_detected_over_zenoh_and_the_robot_still_arrives() {
+    let _serial = ONE_AT_A_TIME.lock().await;
     let s = Scenario::load("silent-drive-4").unwrap();
     let opts = Options {
         listen: "tcp/127.0.0.1:0".to_owned(),
@@ -78,8 +85,11 @@ async fn a_silent_drive_failure_is_detected_over_zenoh_and_the_robot_still_arriv
         record: None,
         ros2: false,
     };
+    // Past the phase's own 120 s timeout (and start-up): a run whose body
+    // never declares arrival still ends by itself and is judged on where
+    // it is.
     let (dist, _) = tokio::time::timeout(
-        std::time::Duration::from_secs(120),
+        std::time::Duration::from_secs(200),
         run_distributed(&s, &opts),
     )
     .await
