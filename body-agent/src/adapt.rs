@@ -3,13 +3,45 @@
 //! decision tree, logs what it did with the evidence, and with
 //! `auto_eject` ejects a wheel the strategy calls a liability.
 
-use newheel_schemas::{Adaptation, DetectedBy, Detection, MotionMode, WheelId};
+use newheel_schemas::{Adaptation, DetectedBy, Detection, FailureKind, MotionMode, WheelId};
 
 use crate::core::BodyCore;
 use crate::event::BodyAction;
 use crate::faults::DetectionRecord;
 
+/// How far the body turns a wheel's steering off its target to check it,
+/// rad, once the wheel's drive has been found dead: a dead module draws
+/// no current and reports nothing, and under a steered drag it is asked
+/// to steer only as fast as the body turns, which can be too little to
+/// tell a stuck steering from a working one for seconds (square4 on sand:
+/// 0.52 s). A stuck steering now shows within about 0.3 s (2 windows of
+/// the wheel's tracking detector); a working one turns 0.15 rad and back,
+/// which raises the drag of a wheel being dragged anyway by a few percent
+/// for that time.
+pub const STEER_PROBE_RAD: f64 = 0.15;
+/// How long the probe lasts, s.
+pub const STEER_PROBE_S: f64 = 0.3;
+
 impl BodyCore {
+    /// Starts or ends the steering probe for this tick: the probed wheel's
+    /// target heading is offset by [`STEER_PROBE_RAD`] in the control core
+    /// (so the body's own heading detector judges it against the offset
+    /// target), until [`STEER_PROBE_S`] has passed or its steering is
+    /// known to have failed.
+    pub(crate) fn update_steer_probe(&mut self, now: f64) {
+        let probe = self.steer_probe.as_ref().and_then(|(wheel, until)| {
+            let model = self.reconfig.model()?;
+            let i = model.index_of(wheel)?;
+            (now < *until && model.wheels()[i].can_steer()).then_some((i, STEER_PROBE_RAD))
+        });
+        if probe.is_none() {
+            self.steer_probe = None;
+        }
+        if let Some(c) = self.reconfig.control_mut() {
+            c.set_heading_offset(probe);
+        }
+    }
+
     /// Reconfigures for a wheel's new flags and records what it did for
     /// the wheel, for the log entry of the detection behind it.
     pub(crate) fn adapt(
@@ -63,8 +95,12 @@ impl BodyCore {
             if e.failures() == before {
                 continue;
             }
+            let probe = f.kind == FailureKind::Drive && !e.failures().steer_failed;
             let reason = format!("{} {} failure detected", f.wheel, f.kind.as_str());
             let action = self.adapt(&f.wheel, out, &reason);
+            if probe {
+                self.steer_probe = Some((f.wheel.clone(), now + STEER_PROBE_S));
+            }
             let line = self.faults.log_detection(DetectionRecord {
                 t: self.now,
                 wheel: f.wheel,

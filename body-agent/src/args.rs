@@ -61,6 +61,13 @@ pub struct Args {
     /// with it), without waiting for an operator's `newheel eject`.
     #[arg(long)]
     pub auto_eject: bool,
+    /// The least margin, m, an ejection (commanded or automatic) must
+    /// leave between the centre of mass and the other wheels' support
+    /// polygon, 0 to 1; an ejection that would leave less is refused and
+    /// the wheel kept. Overrides the description's `stability_margin`
+    /// (default 0.05): larger for a tall body or rough ground.
+    #[arg(long, value_name = "M")]
+    pub stability_margin: Option<f64>,
     /// Odometry from the wheels alone: ignore the modules' gyros. By
     /// default each module's gyro (body yaw rate plus its steering rate,
     /// less the encoder's) is cross-checked against the others and fused
@@ -143,6 +150,14 @@ impl Args {
                 .with_context(|| format!("reading {}", path.display()))?;
             core.body = model.body().clone();
         }
+        if let Some(m) = self.stability_margin {
+            Range::new(0.0, newheel_core::model::MAX_STABILITY_MARGIN_M).check(
+                "--stability-margin",
+                m,
+                "m",
+            )?;
+            core.body.stability_margin_m = m;
+        }
         let mut cfg = BodyAgentConfig::new(core, newheel_net::random_instance());
         cfg.ros = self.ros_config()?;
         Ok(cfg)
@@ -203,5 +218,25 @@ mod tests {
         let ok = Args::try_parse_from(["body-agent", "--robot", "r1", "--setpoint-lifetime", "1"])
             .unwrap();
         assert_eq!(ok.to_config().unwrap().core.setpoint_lifetime, 1.0);
+    }
+
+    #[test]
+    fn the_stability_margin_flag_sets_the_body_and_is_bounded() {
+        let parse = |v: &str| {
+            let flag = format!("--stability-margin={v}");
+            Args::try_parse_from(["body-agent", "--robot", "r1", flag.as_str()])
+                .unwrap()
+                .to_config()
+        };
+        assert_eq!(parse("0.12").unwrap().core.body.stability_margin_m, 0.12);
+        for v in ["-0.1", "2", "nan"] {
+            let e = parse(v).unwrap_err().to_string();
+            assert!(e.contains("--stability-margin"), "{v}: {e}");
+        }
+        let default = Args::try_parse_from(["body-agent", "--robot", "r1"]).unwrap();
+        assert_eq!(
+            default.to_config().unwrap().core.body.stability_margin_m,
+            newheel_core::stability::STABILITY_MARGIN_M
+        );
     }
 }

@@ -265,7 +265,7 @@ impl BodyCore {
             && let Err(unstable) = newheel_core::stability::check_ejection(
                 model,
                 wheel,
-                newheel_core::stability::STABILITY_MARGIN_M,
+                model.body().stability_margin_m,
             )
         {
             self.log_fault(

@@ -45,6 +45,8 @@ pub struct BodyCore {
     published_revision: u64,
     /// When the next periodic status is due, s.
     next_status: f64,
+    /// A wheel whose steering is being checked, and until when, s.
+    pub(crate) steer_probe: Option<(WheelId, f64)>,
 }
 
 impl BodyCore {
@@ -65,6 +67,7 @@ impl BodyCore {
             seq: 0,
             published_revision: 0,
             next_status: 0.0,
+            steer_probe: None,
             cfg,
         }
     }
@@ -82,6 +85,12 @@ impl BodyCore {
     /// The mode solution in use.
     pub fn solution(&self) -> Option<&ModeSolution> {
         self.reconfig.solution()
+    }
+
+    /// The control core of the configuration in use (its last tick's fit
+    /// and planned tyre slip), if any.
+    pub fn control(&self) -> Option<&newheel_core::tick::ControlCore> {
+        self.reconfig.control()
     }
 
     /// The odometry pose.
@@ -471,6 +480,7 @@ impl BodyCore {
         let measured = self.measurements();
         let gyros = self.gyros();
         let previous = self.intent.last_cmd();
+        self.update_steer_probe(now);
         let Some(tick) = self
             .reconfig
             .step(wanted.twist, &measured, &gyros, previous, dt)

@@ -90,6 +90,11 @@ impl Reconfig {
         self.control.as_ref()
     }
 
+    /// The control core in use, to adjust (a steering probe).
+    pub fn control_mut(&mut self) -> Option<&mut ControlCore> {
+        self.control.as_mut()
+    }
+
     /// The model in use.
     pub fn model(&self) -> Option<&RobotModel> {
         self.control.as_ref().map(ControlCore::model)

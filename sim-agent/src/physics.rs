@@ -31,7 +31,8 @@
 //!    - a locked wheel's contact point must not move; its friction is
 //!      anisotropic Coulomb, capped at `drag_long·N` along the wheel and
 //!      `drag_lat·N` across it (the paper's Fig. 10), so it sticks until
-//!      pushed hard enough and then slides;
+//!      pushed hard enough and then slides, with the force of maximum
+//!      dissipation on that ellipse against the sliding velocity;
 //!    - a passive caster swivels to its velocity and only rolls.
 //! 5. **Integration** of the body's velocity and pose.
 
@@ -50,17 +51,12 @@ pub const DRIVE_TAU: f64 = 0.05;
 pub const TORQUE_CONSTANT: f64 = 0.1;
 /// Contact solver iterations per step.
 pub const ITERATIONS: usize = 6;
-/// Cornering stiffness of a rolling wheel, per rad of slip angle, as a
-/// multiple of its normal load (rubber tyres: 5–15).
-pub const CORNERING_STIFFNESS: f64 = 10.0;
-/// Longitudinal slip damping of a driven wheel: drive force per m/s of
-/// slip speed (rim minus ground), as a multiple of its normal load, s/m.
-/// At 0.5 m/s it equals a slip-ratio stiffness of 50, stiff rubber on firm
-/// ground, so odometry drifts by about 1 % under a typical drive force.
-/// The drive is not a rigid velocity constraint: wheels whose rim speeds
-/// disagree by a few mm/s (as they do while steering at a standstill) then
-/// cost a few newtons, not the friction limit.
-pub const LONGITUDINAL_DAMPING: f64 = 100.0;
+// The tyre's cornering stiffness and slip damping are the ground's
+// (`TerrainParams::cornering_stiffness` and `slip_damping`, defaults 10
+// per rad and 100 s/m, the same on every preset): the drive is not a rigid
+// velocity constraint, so wheels whose rim speeds disagree by a few mm/s
+// (as they do while steering at a standstill) cost a few newtons, not the
+// friction limit.
 /// The drive servo's speed gain, as the speed error, m/s, at which it
 /// asks for its whole force limit: a torque-limited speed loop, gain
 /// `max_drive_force / SERVO_SPEED_BAND_MPS` N per m/s. Soft enough that
@@ -73,8 +69,9 @@ pub const SERVO_SPEED_BAND_MPS: f64 = 0.08;
 /// kg (J / r²).
 pub const ROTOR_MASS_KG: f64 = 0.3;
 /// Below this contact speed, m/s, the slip angle is taken against it (the
-/// lateral force becomes a stiff damper instead of dividing by zero).
-pub const SLIP_SPEED_FLOOR: f64 = 0.05;
+/// lateral force becomes a stiff damper instead of dividing by zero); the
+/// body's tyre model uses the same floor.
+pub const SLIP_SPEED_FLOOR: f64 = newheel_core::strategy::drag::TYRE_SLIP_SPEED_FLOOR_MPS;
 
 /// Optional Gaussian sensor noise (standard deviations).
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]

@@ -52,6 +52,10 @@ impl Preset {
             rolling,
             drag_long,
             drag_lat,
+            // The same rubber tyre on every preset: the tyre's compliance
+            // is the module's, not the ground's, to first order.
+            cornering_stiffness: newheel_core::strategy::drag::DEFAULT_CORNERING_STIFFNESS,
+            slip_damping: newheel_core::strategy::drag::DEFAULT_SLIP_DAMPING,
         }
     }
 

@@ -50,9 +50,10 @@ fn the_body_alone_flags_a_silently_dead_wheel() {
     // Modules without detectors of their own: the body's forward-kinematics
     // and heading-tracking detectors find and classify every failure. A
     // dead wheel's stuck steering shows only once the body asks it to turn
-    // away from where it is stuck (after the drive is found, the body
-    // steers it along its drag), so "both" takes seconds here, not the
-    // 0.5 s of the wheel and body together.
+    // away from where it is stuck: once the body has found the drive dead
+    // it turns the steering 0.15 rad off its target to check it (it took
+    // seconds while the body waited for the drag to turn it), so "both"
+    // is classified within the same 0.5 s.
     let model = robot("square4");
     let w1 = WheelId::new("w1").unwrap();
     for kind in KINDS {
@@ -69,12 +70,10 @@ fn the_body_alone_flags_a_silently_dead_wheel() {
         assert_eq!(c.detected_as, Some(kind), "{c:?}");
         assert!(c.by.iter().all(|b| *b == DetectedBy::Body));
         assert_eq!(c.false_alarms, 0);
-        let limit = if kind == FailureKind::Both {
-            5.0
-        } else {
-            DETECTION_GOAL_S
-        };
-        assert!(c.detection_s.is_some_and(|t| t <= limit), "{c:?}");
+        assert!(
+            c.detection_s.is_some_and(|t| t <= DETECTION_GOAL_S),
+            "{c:?}"
+        );
     }
 }
 
@@ -105,4 +104,28 @@ fn thirty_healthy_minutes_on_every_ground_raise_no_alarm() {
         assert!(h.distance_m > 300.0, "the robot must actually drive");
         assert!(h.false_alarms.is_empty(), "{:?}", h.false_alarms);
     }
+}
+
+/// Regression (issue 17): once a locked wheel slid against its slide (the
+/// simulator's friction fix), a dead module on sand barely turned the
+/// body, so the steered drag asked its steering for almost nothing and
+/// the stuck steering was found only 0.52 s after the failure. The body
+/// now turns a wheel whose drive it found dead 0.15 rad off its target
+/// for 0.3 s to check the steering.
+#[test]
+fn a_dead_module_on_sand_is_classified_within_half_a_second_though_the_body_barely_turns() {
+    let model = robot("square4");
+    let w3 = WheelId::new("w3").unwrap();
+    let c = matrix_cell(
+        &model,
+        Preset::Sand,
+        FailureKind::Both,
+        Detectors::All,
+        &w3,
+        2.0,
+        goal(),
+    );
+    assert_eq!(c.detected_as, Some(FailureKind::Both), "{c:?}");
+    assert!(c.detection_s.is_some_and(|t| t <= 0.35), "{c:?}");
+    assert_eq!(c.false_alarms, 0, "{c:?}");
 }

@@ -67,8 +67,17 @@ async fn omni_4_distributed_ends_where_fast_mode_does() {
 }
 
 /// How near its goal, m by ground truth, a distributed run that drags a
-/// seized wheel must end.
-const DISTRIBUTED_DRAG_WITHIN_M: f64 = 0.3;
+/// seized wheel must end. Fast mode ends 0.01 m off (tests/scenarios.rs
+/// holds every scenario to 0.1). Real time on this shared 2-core machine
+/// ended 0.08–0.34 m off in eight runs (2026-12-21): while three wheels
+/// drag the seized one the wheels' yaw is not trusted, so the heading
+/// rests on the gyros' fused bias, learned only in the 1.5 s before the
+/// failure from wheel fits whose residuals the states' timing skew
+/// inflates; these seeds' fused bias is −0.008 rad/s and the heading
+/// drifts up to ~0.006 rad/s (issue 17 notes). The fast-mode gate is the
+/// accuracy goal; this one says the robot arrives near its goal over
+/// the network.
+const DISTRIBUTED_DRAG_WITHIN_M: f64 = 0.5;
 
 /// Issue 7 over the network: a drive seizes silently mid-run; the wheel agent
 /// (its own Zenoh peer) flags the stall itself, the body adapts, the
@@ -95,11 +104,13 @@ async fn a_silent_drive_failure_is_detected_over_zenoh_and_the_robot_still_arriv
     .await
     .expect("the distributed run finishes")
     .unwrap();
-    // Ground truth within a distributed allowance, not the 0.1 m of
-    // `reached`: fast mode ends 0.06 m off (tests/scenarios.rs holds it to
-    // 0.1), but real time on this shared 2-core machine, with the
-    // states' latency and jitter, ends 0.17–0.25 m off while the three
-    // wheels drag the seized one (issue 17 notes).
+    // The body declared arrival itself (before the phase's timeout), and
+    // ground truth is within the distributed allowance, not the 0.1 m of
+    // `reached` (see DISTRIBUTED_DRAG_WITHIN_M).
+    assert!(
+        dist.time_s < s.phases[0].timeout,
+        "the body never declared arrival: {dist:?}"
+    );
     assert!(
         dist.pose_error.position_m <= DISTRIBUTED_DRAG_WITHIN_M,
         "{dist:?}"

@@ -82,7 +82,16 @@ pub struct BodyParams {
     pub cog: Vec2,
     /// Outline of the body, body frame, m; empty derives it from the wheels.
     pub footprint: Vec<Vec2>,
+    /// The least margin an ejection may leave between the centre of mass
+    /// and the support polygon of the other wheels, m (0 to
+    /// [`MAX_STABILITY_MARGIN_M`]; default
+    /// [`crate::stability::STABILITY_MARGIN_M`]). Larger for a tall body
+    /// or rough ground, where a bump tips what is barely inside.
+    pub stability_margin_m: f64,
 }
+
+/// The largest stability margin a robot may ask for, m.
+pub const MAX_STABILITY_MARGIN_M: f64 = 1.0;
 
 impl Default for BodyParams {
     /// A 10 kg body with its centre of mass at the body origin.
@@ -92,6 +101,7 @@ impl Default for BodyParams {
             inertia: None,
             cog: Vec2::default(),
             footprint: Vec::new(),
+            stability_margin_m: crate::stability::STABILITY_MARGIN_M,
         }
     }
 }
@@ -261,6 +271,13 @@ impl RobotModel {
         }
         finite(|| "body.cog".to_owned(), body.cog.x)?;
         finite(|| "body.cog".to_owned(), body.cog.y)?;
+        let margin = body.stability_margin_m;
+        if !(0.0..=MAX_STABILITY_MARGIN_M).contains(&margin) {
+            return Err(ModelError::Body {
+                field: "stability_margin",
+                reason: format!("{margin} m is not within 0 to {MAX_STABILITY_MARGIN_M} m"),
+            });
+        }
         for (k, p) in body.footprint.iter().enumerate() {
             if !p.is_finite() {
                 return Err(ModelError::Body {

@@ -3,6 +3,7 @@
 //! ```toml
 //! id = "r1"
 //! mass = 12.0            # kg, body without modules (optional)
+//! stability_margin = 0.05 # m an ejection must leave inside the support (optional)
 //! [[wheels]]
 //! id = "w1"
 //! x = 0.3                # m, body frame (REP-103: x forward, y left)
@@ -92,6 +93,10 @@ mod defaults {
     pub fn patch_radius() -> f64 {
         WheelLimits::default().patch_radius
     }
+    pub fn stability_margin() -> f64 {
+        newheel_core::stability::STABILITY_MARGIN_M
+    }
+
     pub fn body_mass() -> f64 {
         newheel_core::model::BodyParams::default().mass
     }
@@ -115,6 +120,11 @@ pub struct RobotDescription {
     /// Body outline `[[x, y], ...]`, m.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub footprint: Vec<[f64; 2]>,
+    /// The least margin, m, an ejection may leave between the centre of
+    /// mass and the other wheels' support polygon (0 to 1; default 0.05):
+    /// larger for a tall body or rough ground.
+    #[serde(default = "defaults::stability_margin")]
+    pub stability_margin: f64,
     /// The wheel modules.
     pub wheels: Vec<WheelDescription>,
 }
@@ -263,6 +273,7 @@ impl RobotDescription {
                 .iter()
                 .map(|p| Vec2 { x: p[0], y: p[1] })
                 .collect(),
+            stability_margin_m: self.stability_margin,
         };
         RobotModel::new(id, body, wheels).map_err(|source| DescriptionError::Model {
             path: origin.to_owned(),
@@ -284,6 +295,7 @@ impl RobotDescription {
             inertia: b.inertia,
             cog: [b.cog.x, b.cog.y],
             footprint: b.footprint.iter().map(|p| [p.x, p.y]).collect(),
+            stability_margin: b.stability_margin_m,
             wheels: m
                 .wheels()
                 .iter()
@@ -314,6 +326,29 @@ radius = 0.1
         assert_eq!(w.limits.max_speed, WheelLimits::default().max_speed);
         assert!(w.limits.steer_limits.is_none());
         assert!(!w.failures.any());
+    }
+
+    #[test]
+    fn the_stability_margin_is_read_defaulted_and_checked() {
+        let d = RobotDescription::parse(MINIMAL, "mem").unwrap();
+        let m = d.to_model("mem").unwrap();
+        assert_eq!(
+            m.body().stability_margin_m,
+            newheel_core::stability::STABILITY_MARGIN_M
+        );
+        let tall = MINIMAL.replace("id = \"r1\"", "id = \"r1\"\nstability_margin = 0.12");
+        let m = RobotDescription::parse(&tall, "mem")
+            .unwrap()
+            .to_model("mem")
+            .unwrap();
+        assert_eq!(m.body().stability_margin_m, 0.12);
+        let bad = MINIMAL.replace("id = \"r1\"", "id = \"r1\"\nstability_margin = -1.0");
+        let e = RobotDescription::parse(&bad, "f.toml")
+            .unwrap()
+            .to_model("f.toml")
+            .unwrap_err();
+        let chain = format!("{:#}", anyhow::Error::new(e));
+        assert!(chain.contains("stability_margin"), "{chain}");
     }
 
     #[test]

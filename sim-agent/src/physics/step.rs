@@ -8,8 +8,7 @@ use newheel_core::geom::{unit, wrap_angle};
 use newheel_core::model::GRAVITY;
 
 use super::{
-    CORNERING_STIFFNESS, ITERATIONS, LONGITUDINAL_DAMPING, Module, ROTOR_MASS_KG, Robot,
-    SERVO_SPEED_BAND_MPS, SLIP_SPEED_FLOOR, STEER_TAU,
+    ITERATIONS, Module, ROTOR_MASS_KG, Robot, SERVO_SPEED_BAND_MPS, SLIP_SPEED_FLOOR, STEER_TAU,
 };
 use crate::terrain::Terrain;
 
@@ -295,7 +294,7 @@ fn contact(
     // speed; longitudinal from the slip damping.
     let kl = along.dot(&(kmat * along));
     let kt = across.dot(&(kmat * across));
-    let damping = CORNERING_STIFFNESS * m.load / vc.norm().max(SLIP_SPEED_FLOOR);
+    let damping = ground.cornering_stiffness * m.load / vc.norm().max(SLIP_SPEED_FLOOR);
     let gamma = 1.0 / (damping * dt).max(1e-12);
     let Servo {
         a: servo_a,
@@ -303,7 +302,7 @@ fn contact(
         tyre_c,
         v_target,
         gamma_l,
-    } = servo(m, dt);
+    } = servo(m, ground.slip_damping, dt);
     let cap = ground.mu * m.load * dt;
     Some(Contact {
         k,
@@ -352,13 +351,7 @@ fn solve_contacts(modules: &mut [Module], contacts: &[Contact], body: &mut Motio
                 }
                 acc
             } else {
-                let p_world = c.kinv * (-vc);
-                let mut acc = old + Vector2::new(p_world.dot(&c.along), p_world.dot(&c.across));
-                let e = (acc.x * c.inv_al).powi(2) + (acc.y * c.inv_at).powi(2);
-                if e > 1.0 {
-                    acc /= e.sqrt();
-                }
-                acc
+                locked_impulse(c, old, vc)
             };
             m.impulse = acc;
             let d = acc - old;
@@ -367,13 +360,44 @@ fn solve_contacts(modules: &mut [Module], contacts: &[Contact], body: &mut Motio
     }
 }
 
+/// Below this sliding speed, m/s, a locked wheel whose sticking impulse
+/// leaves its friction ellipse is scaled back onto it along that impulse;
+/// above it the slide's own direction sets the force.
+const SLIDE_DIRECTION_MIN_MPS: f64 = 1e-3;
+
+/// A locked wheel's accumulated impulse (along, across), N·s: the impulse
+/// that stops its contact point if that lies inside the friction ellipse
+/// (it sticks); otherwise it slides, and the force is the point of the
+/// ellipse that dissipates the most for the sliding velocity `vc` (the
+/// maximum-dissipation principle: the force's direction is normal to the
+/// ellipse where `−v` points, `P = −(A_l² v_l, A_t² v_t) / ‖(A_l v_l, A_t v_t)‖`).
+/// Scaling the sticking impulse back instead would aim the friction
+/// through the body's effective-mass coupling, not against the slide: a
+/// wheel dragged straight along its tread then pulled sideways with
+/// 40 % of its drag (dead-drag-3, issue 17).
+fn locked_impulse(c: &Contact, old: Vector2<f64>, vc: Vector2<f64>) -> Vector2<f64> {
+    let p_world = c.kinv * (-vc);
+    let acc = old + Vector2::new(p_world.dot(&c.along), p_world.dot(&c.across));
+    let e = (acc.x * c.inv_al).powi(2) + (acc.y * c.inv_at).powi(2);
+    if e <= 1.0 {
+        return acc;
+    }
+    let (vl, vt) = (vc.dot(&c.along), vc.dot(&c.across));
+    let (al, at) = (1.0 / c.inv_al, 1.0 / c.inv_at);
+    let den = ((al * vl).powi(2) + (at * vt).powi(2)).sqrt();
+    if vc.norm() < SLIDE_DIRECTION_MIN_MPS || den < 1e-15 {
+        return acc / e.sqrt();
+    }
+    -Vector2::new(al * al * vl, at * at * vt) / den
+}
+
 /// The rim speed after the step and the motor's force, N.
 ///
 /// While the tyre grips: the servo's implicit solve at the contact's
 /// final speed `v_ground` (the rim is what the tyre law says, exactly what
-/// odometry should read). Once the ground took less than the tyre law asks
-/// (the friction circle or the drive's force limit clipped the impulse),
-/// the rotor's own balance: m_r (v⁺ − v)/dt = F_motor − F_tyre, with
+/// odometry should read), with the motor's force at its limit if the solve
+/// asks for more. Once the ground took less than the tyre law asks (the
+/// friction circle clipped the impulse), the rotor's own balance: m_r (v⁺ − v)/dt = F_motor − F_tyre, with
 /// F_motor the servo's F_ff + K (v_cmd − v⁺) within the force limit.
 ///
 /// Fix (a slipping tyre stalled the motor): the rim used to follow the
@@ -384,14 +408,25 @@ fn solve_contacts(modules: &mut [Module], contacts: &[Contact], body: &mut Motio
 fn rotor(m: &Module, c: &Contact, v_ground: f64, dt: f64) -> (f64, f64) {
     let tyre = m.drive_force;
     let inertia = ROTOR_MASS_KG / dt;
-    let clipped =
-        m.impulse.norm() >= c.cap * (1.0 - 1e-6) || m.impulse.x.abs() >= c.fmax * (1.0 - 1e-6);
-    if !clipped {
+    let lim = m.limits.max_drive_force;
+    let slides = m.impulse.norm() >= c.cap * (1.0 - 1e-6);
+    if !slides {
         let rim = (c.servo_a + c.tyre_c * v_ground) / c.servo_b;
-        return (rim, tyre + inertia * (rim - m.rim_speed));
+        let motor = c.tyre_c * (rim - v_ground) + inertia * (rim - m.rim_speed);
+        if motor.abs() <= lim {
+            return (rim, motor);
+        }
+        // The motor at its limit and the tyre gripping: the rim settles
+        // where the tyre passes what the motor gives,
+        // m_r (v⁺ − v)/dt = F_max − c (v⁺ − v_ground). Balancing the rotor
+        // against the impulse the solver clipped at F_max instead froze
+        // the rim wherever it was (a drive stuck at −0.42 m/s for 15 s
+        // against a −0.25 m/s command, issue 17).
+        let motor = motor.clamp(-lim, lim);
+        let rim = (inertia * m.rim_speed + motor + c.tyre_c * v_ground) / (inertia + c.tyre_c);
+        return (rim, motor);
     }
     let gain = c.servo_b - inertia - c.tyre_c;
-    let lim = m.limits.max_drive_force;
     let free = (c.servo_a - tyre) / (inertia + gain);
     let servo = c.servo_a - inertia * m.rim_speed - gain * free;
     if servo.abs() <= lim {
@@ -412,12 +447,12 @@ struct Servo {
     gamma_l: f64,
 }
 
-fn servo(m: &Module, dt: f64) -> Servo {
+fn servo(m: &Module, slip_damping: f64, dt: f64) -> Servo {
     // Servo and tyre in series, implicit in the rim speed:
     // m_r (v⁺ − v)/dt = F_ff + K (v_cmd − v⁺) − c (v⁺ − v_ground) gives
     // v⁺ = (a + c·v_ground) / b, so the tyre force c (v⁺ − v_ground) is a
     // soft constraint towards a / (b − c) with damping c (b − c) / b.
-    let tyre_c = (LONGITUDINAL_DAMPING * m.load).max(1e-9);
+    let tyre_c = (slip_damping * m.load).max(1e-9);
     let gain = m.limits.max_drive_force / SERVO_SPEED_BAND_MPS;
     let v_cmd = m
         .cmd

@@ -203,3 +203,38 @@ fn a_drive_pushing_past_the_grip_spins_its_rim_instead_of_stalling() {
         assert!(m.motor_force.abs() <= m.limits.max_drive_force + 1e-9);
     }
 }
+
+/// Regression (issue 17): a locked wheel's sliding friction was its
+/// sticking impulse scaled back onto the friction ellipse, aimed through
+/// the body's effective-mass coupling rather than against the slide. A
+/// dead wheel at a corner, dragged straight along its tread, was pulled
+/// sideways with 40 % of its drag, which the other wheels then had to
+/// carry with side slip. The force now opposes the slide (maximum
+/// dissipation on the ellipse).
+#[test]
+fn a_locked_wheel_dragged_along_its_tread_is_not_pulled_sideways() {
+    let mut r = square();
+    r.modules[0].fault.drive = true;
+    drive_all(&mut r, 0.4);
+    let t = Terrain::level(Preset::Concrete);
+    for _ in 0..1500 {
+        step(&mut r, &t, 1e-3);
+    }
+    let m = &r.modules[0];
+    let along = newheel_core::geom::unit(r.pose.theta + m.mount.yaw + m.steer);
+    let across = Vector2::new(-along.y, along.x);
+    let world = rotate(Vector2::new(m.mount.x, m.mount.y), r.pose.theta);
+    let cog = rotate(r.mass_properties().1, r.pose.theta);
+    let r_c = world - cog;
+    let v = r.velocity + Vector2::new(-r.omega * r_c.y, r.omega * r_c.x);
+    let (fl, ft) = (m.force.dot(&along), m.force.dot(&across));
+    let slide = v.dot(&across).abs() / v.norm();
+    assert!(fl < -0.5 * t.at(0.0, 0.0).drag_long * m.load, "{fl} N");
+    // The side force is what the slide's own side component asks for on
+    // the ellipse, (μt/μl)²·tan ψ of the lengthwise force, plus a margin.
+    let (ml, mt) = (t.at(0.0, 0.0).drag_long, t.at(0.0, 0.0).drag_lat);
+    assert!(
+        ft.abs() <= fl.abs() * ((mt / ml).powi(2) * slide * 1.2 + 0.02),
+        "side {ft} N of {fl} N at a slide of {slide}"
+    );
+}

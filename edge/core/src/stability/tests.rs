@@ -97,3 +97,36 @@ proptest::proptest! {
         proptest::prop_assert!(after <= before + 1e-12);
     }
 }
+
+/// The margin is the robot's own (`BodyParams::stability_margin_m`): the
+/// square drops a corner with 0.061 m to spare, enough for the default
+/// 0.05 m and not for a tall body's 0.1 m; nonsense margins are refused.
+#[test]
+fn the_robots_own_stability_margin_decides() {
+    let light = model(&SQUARE, 12.0, (0.0, 0.0));
+    let m = light.body().stability_margin_m;
+    assert_eq!(m, STABILITY_MARGIN_M);
+    assert!(check_ejection(&light, &id("w2"), m).is_ok());
+    let tall = RobotModel::new(
+        light.id().clone(),
+        BodyParams {
+            stability_margin_m: 0.1,
+            ..light.body().clone()
+        },
+        light.wheels().to_vec(),
+    )
+    .unwrap();
+    let e = check_ejection(&tall, &id("w2"), tall.body().stability_margin_m).unwrap_err();
+    assert!(e.to_string().contains("0.100 m is needed"), "{e}");
+    for bad in [-0.01, 1.5, f64::NAN] {
+        let r = RobotModel::new(
+            light.id().clone(),
+            BodyParams {
+                stability_margin_m: bad,
+                ..light.body().clone()
+            },
+            light.wheels().to_vec(),
+        );
+        assert!(r.is_err(), "{bad} accepted");
+    }
+}

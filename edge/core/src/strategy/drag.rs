@@ -33,17 +33,39 @@ pub struct TerrainParams {
     pub drag_long: f64,
     /// Sliding friction of a locked wheel dragged sideways (≥ `drag_long`).
     pub drag_lat: f64,
+    /// Cornering stiffness of a rolling tyre on this ground, per rad of
+    /// slip angle, as a multiple of its normal load (rubber: 5–15). The
+    /// lateral force is `cornering_stiffness·N·v_lat / max(|v|, floor)`
+    /// ([`TYRE_SLIP_SPEED_FLOOR_MPS`]).
+    pub cornering_stiffness: f64,
+    /// Longitudinal slip damping of a driven tyre on this ground: drive
+    /// force per m/s of slip speed (rim minus ground), as a multiple of
+    /// its normal load, s/m. 100 at 0.5 m/s is a slip-ratio stiffness of
+    /// 50 (stiff rubber on firm ground).
+    pub slip_damping: f64,
 }
+
+/// Default [`TerrainParams::cornering_stiffness`], per rad.
+pub const DEFAULT_CORNERING_STIFFNESS: f64 = 10.0;
+/// Default [`TerrainParams::slip_damping`], s/m.
+pub const DEFAULT_SLIP_DAMPING: f64 = 100.0;
+/// Below this contact speed, m/s, a tyre's slip angle is taken against it:
+/// the lateral force becomes a stiff damper instead of dividing by zero
+/// (the tyre model's low-speed regularisation; the simulator uses it too).
+pub const TYRE_SLIP_SPEED_FLOOR_MPS: f64 = 0.05;
 
 impl Default for TerrainParams {
     /// Firm ground (concrete-like): μ 0.8, c_rr 0.015, locked-wheel drag
-    /// 0.5 lengthwise and 0.8 sideways.
+    /// 0.5 lengthwise and 0.8 sideways, rubber tyres (cornering stiffness
+    /// 10 per rad, slip damping 100 s/m).
     fn default() -> Self {
         TerrainParams {
             mu: 0.8,
             rolling: 0.015,
             drag_long: 0.5,
             drag_lat: 0.8,
+            cornering_stiffness: DEFAULT_CORNERING_STIFFNESS,
+            slip_damping: DEFAULT_SLIP_DAMPING,
         }
     }
 }

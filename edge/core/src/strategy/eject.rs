@@ -3,8 +3,10 @@
 //! fewer than 2 DOF, or when dragging it needs more than [`EJECT_MARGIN`]
 //! of what a functional wheel can push — and only when the robot still
 //! stands without it ([`crate::stability`]): an ejection that would leave
-//! the centre of mass within [`STABILITY_MARGIN_M`] of the support
-//! polygon's edge is refused, and the wheel is kept (dragged, or the robot
+//! the centre of mass within the robot's stability margin
+//! (`BodyParams::stability_margin_m`, default
+//! [`crate::stability::STABILITY_MARGIN_M`]) of the support polygon's edge
+//! is refused, and the wheel is kept (dragged, or the robot
 //! stops and asks when it cannot be dragged).
 
 use newheel_schemas::{ModeRequest, WheelId};
@@ -13,7 +15,7 @@ use super::drag::TerrainParams;
 use super::solution::{DragPlan, ModeError, actuator_rows, mode_line, stuck_constraints};
 use crate::model::RobotModel;
 use crate::modes::{FeasibleSet, LineConstraint};
-use crate::stability::{STABILITY_MARGIN_M, Unstable, check_ejection};
+use crate::stability::{Unstable, check_ejection};
 
 /// What the strategy advises about ejections.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -140,7 +142,7 @@ fn drag_ejection(
     if advice.eject.iter().any(|(e, _)| e == &id) {
         return;
     }
-    match check_ejection(model, &id, STABILITY_MARGIN_M) {
+    match check_ejection(model, &id, model.body().stability_margin_m) {
         Ok(_) => {
             notes.push(format!(
                 "eject {id}: dragging it needs {needed:.1} N per wheel; a functional wheel gives {:.1} N",
@@ -185,7 +187,7 @@ fn best_ejection(
         let Some(rest) = model.without(&w.id) else {
             continue;
         };
-        if let Err(e) = check_ejection(model, &w.id, STABILITY_MARGIN_M) {
+        if let Err(e) = check_ejection(model, &w.id, model.body().stability_margin_m) {
             refused.push(e);
             continue;
         }

@@ -25,12 +25,16 @@
 //!    below 2 (the wheel whose removal restores the most freedom), or when
 //!    dragging it needs more than 80 % of the force a functional wheel can
 //!    give (the margin is for slopes, softer ground and accelerating).
+//! 6. The functional wheels carry their shares as the tyres can: each is
+//!    steered by the slip angle its side share needs, and the odometry
+//!    takes that slip back out ([`slip`]).
 
 pub mod drag;
 mod eject;
 mod front;
 pub mod loads;
 pub mod robust;
+pub mod slip;
 mod solution;
 
 pub use drag::{DragProblem, ForceAllocator, TerrainParams, locked_wheel_force};

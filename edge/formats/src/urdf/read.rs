@@ -115,6 +115,7 @@ fn body_from(base: &Link) -> Result<BodyParams, UrdfError> {
         inertia: (izz != 0.0).then_some(izz),
         cog: Vec2 { x: cx, y: cy },
         footprint,
+        ..BodyParams::default()
     })
 }
 
