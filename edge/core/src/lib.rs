@@ -16,7 +16,8 @@
 //! - [`modes`] — every mode and failure as linear constraints on the body
 //!   twist; the feasible set is their null space (Fig. 6).
 //! - [`strategy`] — the failure decision tree (Fig. 2, V-B to V-D), drag
-//!   force sharing (eqs. 15-16), static loads and ejection advice.
+//!   force sharing (eqs. 15-16) and the tyre slip that carries it, static
+//!   loads and ejection advice.
 //! - [`detect`] — the body's failure detectors: leave-one-out
 //!   forward-kinematics residual (drive) and heading tracking (steering),
 //!   threshold + persistence.

@@ -1,8 +1,11 @@
 //! One control tick as the body agent runs it: project the wanted twist
 //! onto the feasible set (the mode solve of the tick), inverse kinematics
 //! with cosine scaling against the measured headings, forward kinematics
-//! from the measurements, and the drag force shares when a wheel is being
-//! dragged. Allocation-free after the first tick. [`ControlCore::demands`]
+//! from the measurements (with the tyre slip the plan gave each wheel taken
+//! out), and the drag force shares when a wheel is being dragged: the
+//! lengthwise share as a force feed-forward, the sideways one as a slip
+//! angle on the target heading ([`crate::strategy::slip`]).
+//! Allocation-free after the first tick. [`ControlCore::demands`]
 //! then gives each wheel what the body sends it: heading, speed, the
 //! feed-forward of eq. 2 and its share of a dragged wheel's load.
 
