@@ -6,7 +6,7 @@
 //!
 //! | detector | signal | fires when (defaults) | classified |
 //! |---|---|---|---|
-//! | steer tracking | measured ÷ expected steering travel while a rate ≥ 0.05 rad/s is commanded (expected: the command through the motor's first-order response, 30 ms) | ratio < 0.3 in two windows in a row, each ≥ 0.1 s and ≥ 0.02 rad expected | steer |
+//! | steer tracking | measured ÷ expected steering travel while a rate ≥ 0.05 rad/s is commanded (expected: the command through the motor's first-order response, 30 ms, over the hardware's own time between fresh readings; readings more than 0.1 s apart restart it) | ratio < 0.3 in two windows in a row, each ≥ 0.1 s and ≥ 0.02 rad expected | steer |
 //! | drive stall | current while the drive is commanded ≥ 0.1 m/s and the rim turns at < 30 % of it | ≥ 60 % of stall current for 0.1 s | drive |
 //! | drive runaway | rim speed minus the speed a healthy drive would have (the command through its first-order response, 50 ms, within its acceleration limit) | beyond max(0.25 m/s, 50 %) faster or the wrong way, for 0.1 s | drive |
 //! | sensor dropout | age of the newest changed reading; non-finite values | no fresh reading for 0.25 s: both, until readings have been fresh again for 0.5 s (the one detection that does not latch); a non-finite angle or speed for 0.04 s: steer or drive | both / steer / drive |
@@ -42,6 +42,10 @@ pub struct DetectorConfig {
     pub steer_windows: u32,
     /// Steering: least expected travel in the window, rad.
     pub steer_min_travel: f64,
+    /// Steering: fresh readings further apart than this on the wheel's
+    /// clock restart the judgement, s (hardware must report at least this
+    /// often for its steering to be judged).
+    pub steer_gap_s: f64,
     /// Time constant of the steering motor's rate response, s: the
     /// expected travel follows the command through it (the simulator's
     /// modules: 0.03 s).
@@ -84,6 +88,7 @@ impl Default for DetectorConfig {
             steer_persist_s: 0.1,
             steer_windows: 2,
             steer_min_travel: 0.02,
+            steer_gap_s: 0.1,
             steer_tau_s: 0.03,
             drive_min_speed: 0.1,
             stall_speed_ratio: 0.3,
@@ -163,7 +168,11 @@ pub struct Detectors {
     recovered_at: Option<f64>,
     /// (seq, stamp, wheel time) of the newest reading that changed.
     fresh: Option<(u64, f64, f64)>,
-    last: Option<(f64, f64)>,
+    /// Wheel time of the previous step, s.
+    last: Option<f64>,
+    /// The newest fresh reading the steering was judged on: (wheel time,
+    /// hardware stamp, angle).
+    last_fresh: Option<(f64, f64, f64)>,
 }
 
 impl Detectors {
@@ -184,6 +193,7 @@ impl Detectors {
             recovered_at: None,
             fresh: None,
             last: None,
+            last_fresh: None,
         }
     }
 
@@ -220,6 +230,9 @@ impl Detectors {
         if s.seq == 0 && self.fresh.is_none() {
             return;
         }
+        let fresh = self
+            .fresh
+            .is_none_or(|(seq, stamp, _)| s.seq != seq || s.stamp != stamp);
         if self.dropout_step(s, now, out) {
             return;
         }
@@ -252,19 +265,24 @@ impl Detectors {
             ));
         }
         let live = !i.applied.holding;
-        let last = self.last.replace((now, s.steer_angle));
+        let last = self.last.replace(now);
         if !(s.steer_angle.is_finite() && s.wheel_speed.is_finite()) {
             self.steer = None;
+            self.last_fresh = None;
             return;
         }
         if steer_ok && live {
-            self.steer_step(&i, last, out);
+            if fresh {
+                let previous = self.last_fresh.replace((now, s.stamp, s.steer_angle));
+                self.steer_step(&i, previous, out);
+            }
         } else {
+            self.last_fresh = None;
             self.steer = None;
             self.model_rate = 0.0;
         }
         // The healthy drive's speed follows every command, live or not.
-        let dt = last.map_or(0.0, |(t0, _)| (i.now - t0).max(0.0));
+        let dt = last.map_or(0.0, |t0| (i.now - t0).max(0.0));
         let model = match self.model_speed {
             Some(m) => {
                 let u = i.applied.drive_speed;
@@ -317,18 +335,39 @@ impl Detectors {
         true
     }
 
-    fn steer_step(&mut self, i: &Inputs<'_>, last: Option<(f64, f64)>, out: &mut Vec<Detection>) {
+    /// One steering judgement on a fresh reading; `previous` is the fresh
+    /// reading before it (wheel time, stamp, angle).
+    fn steer_step(
+        &mut self,
+        i: &Inputs<'_>,
+        previous: Option<(f64, f64, f64)>,
+        out: &mut Vec<Detection>,
+    ) {
         let cfg = self.cfg;
         let u = i.applied.steer_rate;
-        let Some((t0, a0)) = last.filter(|(t0, a0)| i.now > *t0 && a0.is_finite()) else {
+        let Some((t0, stamp0, a0)) = previous.filter(|(t0, _, a0)| i.now > *t0 && a0.is_finite())
+        else {
             self.steer = None;
             self.model_rate = 0.0;
             return;
         };
-        // The travel a healthy motor makes in this interval: its rate
-        // follows the command first-order (exact discretisation), so a
-        // reversal or a step is expected to lag, not blamed for it.
-        let dt = i.now - t0;
+        // Readings this far apart mean the loop ran blind (a starved or
+        // stalled link to the motors): what it commanded meanwhile was
+        // never seen acting, so the judgement starts afresh.
+        if i.now - t0 > cfg.steer_gap_s {
+            self.steer = None;
+            self.steer_failed_windows = (0, 0.0);
+            return;
+        }
+        // The travel a healthy motor makes between the two readings, on
+        // the hardware's own clock (a motor that reports late moved in its
+        // own time, not in ours), never longer than our own interval: its
+        // rate follows the command first-order (exact discretisation), so
+        // a reversal or a step is expected to lag, not blamed for it.
+        let dt = (i.sensors.stamp - stamp0).clamp(0.0, i.now - t0);
+        if dt == 0.0 {
+            return;
+        }
         let decay = (-dt / cfg.steer_tau_s.max(1e-6)).exp();
         let expected = u * dt + (self.model_rate - u) * cfg.steer_tau_s * (1.0 - decay);
         self.model_rate = u + (self.model_rate - u) * decay;

@@ -168,11 +168,23 @@ impl ControlCore {
             .zip(&self.forces)
             .map(move |((w, t), force)| {
                 let ff = wheel_feedforward(realised, dtwist, w.mount.x, w.mount.y, t.flipped);
+                // Within what the module can do: near the ICR, or across a
+                // mode change, the feed-forward's division by the wheel's
+                // speed or by dt can ask for more than any module accepts.
+                let (rate, accel) = (w.limits.max_steer_rate, w.limits.max_accel);
                 WheelDemand {
                     heading: t.heading,
                     speed: t.speed,
-                    heading_rate: if w.can_steer() { ff.heading_rate } else { 0.0 },
-                    accel: if w.can_drive() { ff.accel } else { 0.0 },
+                    heading_rate: if w.can_steer() {
+                        ff.heading_rate.clamp(-rate, rate)
+                    } else {
+                        0.0
+                    },
+                    accel: if w.can_drive() {
+                        ff.accel.clamp(-accel, accel)
+                    } else {
+                        0.0
+                    },
                     force: *force,
                 }
             })
@@ -393,5 +405,45 @@ mod tests {
             core.tick(twist, &none).ik.wheels[1].heading,
             plain[1].heading
         );
+    }
+    /// After a mode change into Ackermann the realised twist jumps within
+    /// one short tick, and a wheel near the new centre of rotation turns
+    /// its velocity fast: the feed-forward asked 103 rad/s of w2 and the
+    /// module refused the setpoint (CI, issue 17). Every demand stays
+    /// within the module's limits however short the tick.
+    #[test]
+    fn a_twist_jump_in_a_short_tick_asks_no_module_past_its_limits() {
+        let mut wheels = dead_triangle().wheels().to_vec();
+        wheels[2].failures = FailureFlags::default();
+        let model =
+            RobotModel::new(RobotId::new("r3").unwrap(), BodyParams::default(), wheels).unwrap();
+        let terrain = TerrainParams::default();
+        let sol = solve_mode(&model, ModeRequest::Auto, None, terrain).unwrap();
+        let mut core = ControlCore::new(model.clone(), sol, terrain);
+        // About a point just beside w1: w1 barely moves, and turns fast.
+        let twist = Twist2 {
+            vx: 0.0,
+            vy: 0.35 * 1.0,
+            wz: 1.0,
+        };
+        core.tick(twist, &[WheelMeasurement::default(); 3]);
+        let previous = Twist2 {
+            vx: 0.5,
+            vy: 0.0,
+            wz: 0.0,
+        };
+        for dt in [1e-4, 1e-3, 0.02] {
+            for (w, d) in model.wheels().iter().zip(core.demands(previous, dt)) {
+                assert!(
+                    d.heading_rate.abs() <= w.limits.max_steer_rate,
+                    "{dt}: {d:?}"
+                );
+                assert!(d.accel.abs() <= w.limits.max_accel, "{dt}: {d:?}");
+            }
+        }
+        let spiky = core
+            .demands(previous, 1e-4)
+            .any(|d| d.heading_rate.abs() == model.wheels()[0].limits.max_steer_rate);
+        assert!(spiky, "the case must reach the clamp");
     }
 }

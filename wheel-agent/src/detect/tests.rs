@@ -238,3 +238,54 @@ fn a_holding_wheel_is_not_judged() {
     );
     assert!(hit.is_none());
 }
+
+/// Regression (CI, issue 17: a healthy omni-4 run over Zenoh on a loaded
+/// machine flagged w1's steering, ratio −0.07 for 340 ms): the simulator
+/// was starved, its readings stopped for 0.22 s (short of a dropout) while
+/// the wheel kept commanding, and the wheel judged the travel it asked in
+/// its own time against a motor that had not run at all.
+#[test]
+fn a_starved_link_to_a_healthy_motor_is_not_a_steering_failure() {
+    let rate = 2.0;
+    // The motor turns at the command in hardware time; the hardware's
+    // clock stands still while it is starved (steps 10 to 21).
+    let hw_time = |k: usize| {
+        let t = k as f64 * DT;
+        if k < 10 {
+            t
+        } else if k <= 21 {
+            10.0 * DT
+        } else {
+            t - 11.0 * DT
+        }
+    };
+    let hit = run(
+        40,
+        |k| SensorReading {
+            seq: if (10..=21).contains(&k) {
+                10
+            } else {
+                k as u64 + 1
+            },
+            stamp: hw_time(k),
+            steer_angle: rate * hw_time(k),
+            ..SensorReading::default()
+        },
+        |_| out(rate, 0.5, 0.0),
+    );
+    assert_eq!(hit, None);
+}
+
+/// A stuck motor whose readings keep coming, but late and in bursts (two
+/// readings in one step, then none), is still flagged.
+#[test]
+fn a_stuck_motor_reported_in_bursts_is_still_flagged() {
+    let hit = run(
+        60,
+        |k| reading(k - k % 2, 0.4, 0.0, 0.0),
+        |_| out(std::f64::consts::TAU, 1.0, 0.0),
+    );
+    let (k, d) = hit.expect("detected");
+    assert_eq!(d.evidence.detector, Detector::SteerTracking);
+    assert!(k as f64 * DT <= 0.3, "took {} s", k as f64 * DT);
+}
