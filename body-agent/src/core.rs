@@ -435,21 +435,6 @@ impl BodyCore {
         }
     }
 
-    fn watchdog(&mut self, now: f64, out: &mut Vec<BodyAction>) {
-        for (id, silent) in self.discovery.lost(now) {
-            out.push(BodyAction::Warn(format!(
-                "{id}: lost (no state for {:.0} ms)",
-                silent * 1e3
-            )));
-            self.log_fault(
-                Some(id.clone()),
-                None,
-                format!("{id} lost: no state for {:.0} ms", silent * 1e3),
-            );
-            self.reconfigure(out, &format!("{id} lost"));
-        }
-    }
-
     /// One control tick: watchdog, the wanted twist, the control core,
     /// one setpoint per wheel, the body's detectors.
     fn tick(&mut self, now: f64, out: &mut Vec<BodyAction>) {
@@ -458,6 +443,10 @@ impl BodyCore {
         };
         self.intent.ticked(now);
         self.watchdog(now, out);
+        if self.discovery.stalled() {
+            self.hold(dt, now, out);
+            return;
+        }
         let wanted = match (self.reconfig.solution(), self.reconfig.model()) {
             (Some(sol), Some(model)) => {
                 self.intent
@@ -496,7 +485,7 @@ impl BodyCore {
     }
 
     /// What each wheel of the model measures now.
-    fn measurements(&self) -> Vec<WheelMeasurement> {
+    pub(crate) fn measurements(&self) -> Vec<WheelMeasurement> {
         let roster = self.discovery.roster();
         self.model()
             .map(|m| m.wheels())
@@ -516,7 +505,7 @@ impl BodyCore {
             .collect()
     }
 
-    fn send_setpoints(
+    pub(crate) fn send_setpoints(
         &mut self,
         now: f64,
         demands: Vec<(WheelId, newheel_core::tick::WheelDemand)>,

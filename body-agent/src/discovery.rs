@@ -84,6 +84,48 @@ pub enum StateTaken {
     },
 }
 
+/// Longest hold of a stall, s: when every wheel stays silent this long the
+/// wheels are lost after all (a real outage, not a hiccup), and the robot
+/// reconfigures as it would have without the hold. A wheel stops by itself
+/// once its last setpoint expires (0.25 s at most by default), so the hold
+/// only decides when the body gives up waiting.
+pub const STALL_HOLD_S: f64 = 1.0;
+
+/// What the watchdog found at one check.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Silence {
+    /// Nothing new.
+    Quiet,
+    /// These wheels went silent past the limit (each with how long, s):
+    /// they are offline now.
+    Lost(Vec<(WheelId, f64)>),
+    /// Every online wheel went silent in the same check: the likelier
+    /// cause is the body's own stall (a frozen process, a starved CPU) or
+    /// its link, not that many wheels failing at once. Nobody is marked
+    /// offline; the body holds.
+    Stalled {
+        /// Wheels silent at once.
+        wheels: usize,
+        /// How long the most recently heard of them has been silent, s.
+        silent_s: f64,
+    },
+    /// The body itself did not run for longer than a wheel may be silent
+    /// (a frozen or starved process): whatever silence it finds is its
+    /// own, the states are queued behind it, and the wheels kept their
+    /// last setpoints meanwhile. Nobody is lost; every wheel gets a fresh
+    /// watchdog period.
+    BodyStalled {
+        /// How long since the previous check, s.
+        gap_s: f64,
+    },
+    /// A state arrived during a stall: the hold is over and every wheel
+    /// gets a fresh watchdog period to speak again.
+    Resumed {
+        /// How long the body held, s.
+        held_s: f64,
+    },
+}
+
 /// The discovery part of the body.
 #[derive(Debug, Clone, Default)]
 pub struct Discovery {
@@ -91,6 +133,11 @@ pub struct Discovery {
     policy: FetchPolicy,
     /// A wheel whose state is older than this many of its periods is lost.
     watchdog_periods: f64,
+    /// During a stall: when the newest state before it was heard, and
+    /// when the stall was seen (the body's clock, s).
+    stall: Option<(f64, f64)>,
+    /// When the watchdog last looked, s.
+    last_watch: Option<f64>,
 }
 
 impl Discovery {
@@ -100,7 +147,14 @@ impl Discovery {
             roster: Roster::new(),
             policy,
             watchdog_periods,
+            stall: None,
+            last_watch: None,
         }
+    }
+
+    /// Every wheel went silent at once and the body holds.
+    pub fn stalled(&self) -> bool {
+        self.stall.is_some()
     }
 
     /// The roster.
@@ -233,18 +287,73 @@ impl Discovery {
         }
     }
 
-    /// The wheels silent past the watchdog's limit at `now`, each with how
-    /// long it was silent, s; they are marked offline.
-    pub fn lost(&mut self, now: f64) -> Vec<(WheelId, f64)> {
+    /// The watchdog at `now` (called every control tick): wheels silent
+    /// past the limit are lost and marked offline, unless the body itself
+    /// did not look for longer than that limit (its own stall), or all of
+    /// them (two or more) went silent in the same check, which is a link
+    /// stall the body holds through: see [`Silence`]. A hold longer than
+    /// [`STALL_HOLD_S`] loses them after all.
+    pub fn watch(&mut self, now: f64) -> Silence {
         let limit = self.watchdog_periods;
+        let gap = self.last_watch.replace(now).map_or(0.0, |t| now - t);
+        let shortest = self
+            .roster
+            .entries()
+            .filter(|e| e.online)
+            .map(|e| limit * e.state_period())
+            .fold(f64::INFINITY, f64::min);
+        if self.stall.is_none() && gap > shortest {
+            for e in self.roster.entries_mut().filter(|e| e.online) {
+                e.heard_at = e.heard_at.max(now);
+            }
+            return Silence::BodyStalled { gap_s: gap };
+        }
+        let silent = |e: &Entry| e.online && now - e.heard_at > limit * e.state_period();
+        if let Some((newest, seen)) = self.stall {
+            let heard = self
+                .roster
+                .entries()
+                .any(|e| e.online && e.heard_at > newest);
+            if heard {
+                self.stall = None;
+                for e in self.roster.entries_mut().filter(|e| e.online) {
+                    e.heard_at = e.heard_at.max(now);
+                }
+                return Silence::Resumed { held_s: now - seen };
+            }
+            if now - seen <= STALL_HOLD_S {
+                return Silence::Quiet;
+            }
+            self.stall = None;
+        } else {
+            let online = self.roster.entries().filter(|e| e.online).count();
+            let quiet: Vec<f64> = self
+                .roster
+                .entries()
+                .filter(|e| silent(e))
+                .map(|e| e.heard_at)
+                .collect();
+            if online >= 2 && quiet.len() == online {
+                let newest = quiet.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                self.stall = Some((newest, now));
+                return Silence::Stalled {
+                    wheels: online,
+                    silent_s: now - newest,
+                };
+            }
+        }
         let mut lost = Vec::new();
         for e in self.roster.entries_mut() {
-            if e.online && now - e.heard_at > limit * e.state_period() {
+            if silent(e) {
                 e.online = false;
                 lost.push((e.info.id.clone(), now - e.heard_at));
             }
         }
-        lost
+        if lost.is_empty() {
+            Silence::Quiet
+        } else {
+            Silence::Lost(lost)
+        }
     }
 }
 
@@ -317,25 +426,10 @@ mod tests {
         let r = RobotId::new("r").unwrap();
         d.admit(&r, &BodyParams::default(), info("w1", 7), 0.0)
             .unwrap();
-        assert!(d.lost(0.05).is_empty());
-        assert_eq!(d.lost(0.07).len(), 1);
-        assert!(d.lost(0.2).is_empty(), "once");
-        let st = WheelState {
-            yaw_rate: None,
-            hw_ignored: 0,
-            instance: InstanceId(7),
-            seq: 1,
-            stamp: 0.0,
-            heading: 0.0,
-            speed: 0.0,
-            heading_rate: 0.0,
-            current: 0.0,
-            setpoint_seq: 0,
-            holding: true,
-            failures: FailureFlags::HEALTHY,
-            info_rev: 1,
-            refused: 0,
-        };
+        assert_eq!(d.watch(0.05), Silence::Quiet);
+        assert!(matches!(d.watch(0.07), Silence::Lost(l) if l.len() == 1));
+        assert_eq!(d.watch(0.2), Silence::Quiet, "once");
+        let st = state(7, 1);
         assert!(matches!(
             d.state(&id("w1"), st, 0.3),
             StateTaken::Taken { back: true, .. }
@@ -349,5 +443,155 @@ mod tests {
             d.state(&id("w1"), st, 0.32),
             StateTaken::Refused(_)
         ));
+    }
+
+    fn state(instance: u64, seq: u64) -> WheelState {
+        WheelState {
+            yaw_rate: None,
+            hw_ignored: 0,
+            instance: InstanceId(instance),
+            seq,
+            stamp: 0.0,
+            heading: 0.0,
+            speed: 0.0,
+            heading_rate: 0.0,
+            current: 0.0,
+            setpoint_seq: 0,
+            holding: true,
+            failures: FailureFlags::HEALTHY,
+            info_rev: 1,
+            refused: 0,
+        }
+    }
+
+    /// Four wheels heard from until 1.005 s (the body's clock).
+    fn four_wheels() -> Discovery {
+        let mut d = Discovery::new(FetchPolicy::default(), 3.0);
+        let r = RobotId::new("r").unwrap();
+        for k in 1..=4u64 {
+            let w = format!("w{k}");
+            d.token_put(&id(&w), InstanceId(k));
+            let mut i = info(&w, k);
+            i.mount.x = 0.1 * k as f64;
+            d.admit(&r, &BodyParams::default(), i, 0.0).unwrap();
+            assert!(matches!(
+                d.state(&id(&w), state(k, 1), 1.005),
+                StateTaken::Taken { .. }
+            ));
+        }
+        d
+    }
+
+    /// Regression (the demo on a loaded machine: "lost (no state for
+    /// 81 ms)" four times within a millisecond, then a rediscovery storm):
+    /// every wheel silent in the same check is a stall the body holds
+    /// through; the first state ends it and nobody was ever offline.
+    /// The watchdog's checks every 10 ms from `from` to `to` s (the body
+    /// ticking): what each found that was not quiet.
+    fn watch_until(d: &mut Discovery, from: f64, to: f64) -> Vec<(f64, Silence)> {
+        let mut found = vec![];
+        let mut k = 0;
+        loop {
+            let t = from + 0.01 * f64::from(k);
+            if t > to + 1e-9 {
+                return found;
+            }
+            let s = d.watch(t);
+            if s != Silence::Quiet {
+                found.push((t, s));
+            }
+            k += 1;
+        }
+    }
+
+    /// A body frozen for 150 ms (SIGSTOP) finds its wheels silent for
+    /// 150 ms when it thaws, some of whose queued states it may already
+    /// have taken: the silence is its own, and nobody is lost.
+    #[test]
+    fn a_body_that_did_not_run_for_150_ms_loses_no_wheel() {
+        let mut d = four_wheels();
+        assert!(watch_until(&mut d, 1.0, 1.04).is_empty());
+        // One wheel's queued state was taken before the first check.
+        d.state(&id("w1"), state(1, 2), 1.195);
+        let Silence::BodyStalled { gap_s } = d.watch(1.195) else {
+            panic!("no body stall");
+        };
+        assert!((gap_s - 0.155).abs() < 1e-6, "{gap_s}");
+        assert!(d.roster().entries().all(|e| e.online));
+        for k in 1..=3 {
+            d.state(&id(&format!("w{k}")), state(k, 3), 1.24);
+        }
+        // w4 stays silent: lost one watchdog period after the thaw.
+        let found = watch_until(&mut d, 1.2, 1.28);
+        let (t, Silence::Lost(lost)) = &found[0] else {
+            panic!("{found:?}");
+        };
+        assert!((t - 1.26).abs() < 1e-6, "{t}");
+        assert_eq!(lost.len(), 1);
+        assert_eq!(lost[0].0, id("w4"));
+    }
+
+    #[test]
+    fn four_wheels_silent_at_once_are_a_stall_not_four_failures() {
+        let mut d = four_wheels();
+        let found = watch_until(&mut d, 1.0, 1.15);
+        let [(t, Silence::Stalled { wheels, silent_s })] = found.as_slice() else {
+            panic!("not a stall: {found:?}");
+        };
+        let (wheels, silent_s) = (*wheels, *silent_s);
+        assert!((t - 1.07).abs() < 1e-6, "{t}");
+        assert_eq!(wheels, 4);
+        assert!((silent_s - 0.065).abs() < 1e-6);
+        assert!(d.stalled());
+        assert!(watch_until(&mut d, 1.16, 1.2).is_empty(), "holding");
+        assert!(d.roster().entries().all(|e| e.online));
+        // One wheel speaks: the hold ends, and the other three get a
+        // fresh watchdog period rather than being lost at once.
+        d.state(&id("w2"), state(2, 2), 1.21);
+        let Silence::Resumed { held_s } = d.watch(1.22) else {
+            panic!("not resumed");
+        };
+        assert!((held_s - 0.15).abs() < 1e-6);
+        assert!(!d.stalled());
+        // A wheel that stays silent past its fresh period is lost alone.
+        for k in 1..=3 {
+            d.state(&id(&format!("w{k}")), state(k, 3), 1.265);
+        }
+        assert_eq!(d.watch(1.27), Silence::Quiet);
+        let Silence::Lost(lost) = d.watch(1.29) else {
+            panic!("w4 not lost");
+        };
+        assert_eq!(lost.len(), 1);
+        assert_eq!(lost[0].0, id("w4"));
+    }
+
+    /// A stall that outlasts the hold is an outage: the wheels are lost.
+    #[test]
+    fn a_stall_longer_than_the_hold_loses_the_wheels() {
+        let mut d = four_wheels();
+        let found = watch_until(&mut d, 1.0, 1.2 + STALL_HOLD_S);
+        let [(_, Silence::Stalled { .. }), (t, Silence::Lost(lost))] = found.as_slice() else {
+            panic!("{found:?}");
+        };
+        let end = 1.07 + STALL_HOLD_S;
+        assert!(*t > end - 0.011 && *t < end + 0.011, "{t}");
+        assert_eq!(lost.len(), 4);
+        assert!(!d.stalled());
+        assert!(d.roster().entries().all(|e| !e.online));
+    }
+
+    /// One wheel of four going silent is that wheel's failure, not a stall.
+    #[test]
+    fn one_silent_wheel_of_four_is_lost_at_once() {
+        let mut d = four_wheels();
+        for k in 1..=3u64 {
+            d.state(&id(&format!("w{k}")), state(k, 2), 1.05);
+        }
+        let found = watch_until(&mut d, 1.0, 1.1);
+        let [(_, Silence::Lost(lost))] = found.as_slice() else {
+            panic!("w4 not lost: {found:?}");
+        };
+        assert_eq!(lost.len(), 1);
+        assert!(!d.stalled());
     }
 }

@@ -49,6 +49,7 @@ pub mod ros;
 pub mod ros_shell;
 pub mod roster;
 pub mod status;
+mod watchdog;
 pub mod wiring;
 
 pub use agent::{BodyAgentConfig, run};

@@ -19,7 +19,7 @@ use std::time::{Duration, Instant};
 use newheel_net::{Mode, ZenohArgs, open_session};
 use newheel_schemas::{Command, GotoCommand, WireFormat};
 use newheel_tests::bench::failsafe::body_failover;
-use newheel_tests::net::{Hub, STEP, command, online, status, within};
+use newheel_tests::net::{Hub, STEP, command, online, status, wait_status, within};
 use newheel_tests::procs::{
     acked, all_wheels, body, drain, drive, is_online, next_state, next_status, peer_flags, signal,
     square, state_sub, status_sub,
@@ -319,4 +319,78 @@ async fn frozen_wheel_is_dropped_by_the_watchdog_and_rejoins_when_thawed() {
         before.setpoint_seq,
         later.setpoint_seq
     );
+}
+
+/// Regression (the demo on a loaded 2-core machine: the body dropped all
+/// four wheels at once, "lost (no state for 81 ms)" four times within a
+/// millisecond, and rediscovered them): a body frozen for 150 ms (SIGSTOP,
+/// then SIGCONT) finds every wheel silent in the same instant, which is
+/// its own stall, not four failures. It holds, and resumes with every
+/// wheel and no reconfiguration.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_body_frozen_for_150_ms_resumes_with_every_wheel_and_no_reconfiguration() {
+    const R: &str = "fz4";
+    let hub = Hub::start().await;
+    let s = &hub.session;
+    let statuses = status_sub(s, R).await;
+    let states = state_sub(s, R).await;
+    let flags = peer_flags(&hub);
+    let _wheels = square(R, &flags);
+    let body = body(R, &flags);
+    next_status(&statuses, "4 wheels online", |st| online(st).len() == 4).await;
+    assert!(acked(
+        &command(s, R, &drive(0.2), WireFormat::Postcard).await
+    ));
+    let (_, before, _) = next_state(&states, "w1 tracking", |w, st| {
+        w == "w1" && st.setpoint_seq > 0 && !st.holding
+    })
+    .await;
+    let t_before = status(s, R).await.expect("status").t;
+
+    signal(body.pid(), "-STOP");
+    // The stall itself (what is injected, not a wait for a condition):
+    // longer than the body's watchdog (3 state periods, 60 ms), shorter
+    // than the wheels' setpoint lifetime (they keep driving meanwhile).
+    tokio::time::sleep(Duration::from_millis(150)).await;
+    drain(&statuses);
+    signal(body.pid(), "-CONT");
+
+    // Setpoints flow again: the wheels apply new ones and drive on.
+    let (_, after, _) = next_state(&states, "w1 applying new setpoints", |w, st| {
+        w == "w1" && st.setpoint_seq > before.setpoint_seq + 5 && !st.holding
+    })
+    .await;
+    // A stall the body saw has ended (a thaw whose states arrived before
+    // the body's first tick needed no hold at all).
+    let st = wait_status(s, R, "no hold in progress", |st| {
+        let logged = |what: &str| {
+            st.faults
+                .iter()
+                .any(|f| f.t >= t_before && f.message.starts_with(what))
+        };
+        logged("link or body stall") == logged("stall over")
+    })
+    .await;
+    let new: Vec<&str> = st
+        .faults
+        .iter()
+        .filter(|f| f.t >= t_before)
+        .map(|f| f.message.as_str())
+        .collect();
+    eprintln!(
+        "faults: body SIGSTOP 150 ms -> setpoint seq {} -> {}; logged {new:?}",
+        before.setpoint_seq, after.setpoint_seq
+    );
+    assert_eq!(online(&st), vec!["w1", "w2", "w3", "w4"], "{st:#?}");
+    assert!(
+        new.iter()
+            .all(|m| !m.contains(" lost: ") && !m.starts_with("reconfigured")),
+        "the stall was taken for wheel failures: {new:?}"
+    );
+    assert_eq!(st.mode, newheel_schemas::MotionMode::Omni);
+    // Every status published since the thaw had all four wheels.
+    while let Ok(Some(sample)) = statuses.try_recv() {
+        let st: newheel_schemas::RobotStatus = newheel_net::decode_sample(&sample).unwrap();
+        assert_eq!(online(&st).len(), 4, "a status after the thaw: {st:#?}");
+    }
 }

@@ -236,34 +236,7 @@ impl Detectors {
         if self.dropout_step(s, now, out) {
             return;
         }
-        // Non-finite values.
-        let nonfinite = self.cfg.nonfinite_s;
-        if let Some(p) = self.bad_angle.update(now, !s.steer_angle.is_finite())
-            && p >= nonfinite
-            && steer_ok
-        {
-            out.push(fire(
-                now,
-                FailureKind::Steer,
-                Detector::SensorDropout,
-                p,
-                nonfinite,
-                p,
-            ));
-        }
-        if let Some(p) = self.bad_speed.update(now, !s.wheel_speed.is_finite())
-            && p >= nonfinite
-            && drive_ok
-        {
-            out.push(fire(
-                now,
-                FailureKind::Drive,
-                Detector::SensorDropout,
-                p,
-                nonfinite,
-                p,
-            ));
-        }
+        self.nonfinite_step(s, now, steer_ok, drive_ok, out);
         let live = !i.applied.holding;
         let last = self.last.replace(now);
         if !(s.steer_angle.is_finite() && s.wheel_speed.is_finite()) {
@@ -298,6 +271,44 @@ impl Detectors {
         } else {
             self.stall.since = None;
             self.runaway.since = None;
+        }
+    }
+
+    /// Non-finite angle or speed readings, held past their persistence.
+    fn nonfinite_step(
+        &mut self,
+        s: &SensorReading,
+        now: f64,
+        steer_ok: bool,
+        drive_ok: bool,
+        out: &mut Vec<Detection>,
+    ) {
+        let nonfinite = self.cfg.nonfinite_s;
+        if let Some(p) = self.bad_angle.update(now, !s.steer_angle.is_finite())
+            && p >= nonfinite
+            && steer_ok
+        {
+            out.push(fire(
+                now,
+                FailureKind::Steer,
+                Detector::SensorDropout,
+                p,
+                nonfinite,
+                p,
+            ));
+        }
+        if let Some(p) = self.bad_speed.update(now, !s.wheel_speed.is_finite())
+            && p >= nonfinite
+            && drive_ok
+        {
+            out.push(fire(
+                now,
+                FailureKind::Drive,
+                Detector::SensorDropout,
+                p,
+                nonfinite,
+                p,
+            ));
         }
     }
 
