@@ -105,6 +105,31 @@ pub fn all_wheel_setpoints() -> String {
     format!("{ROOT}/*/wheel/*/setpoint")
 }
 
+/// `newheel/**`: everything newheel (access-control rules).
+pub fn all() -> String {
+    format!("{ROOT}/**")
+}
+
+/// `newheel/<robot>/**`: everything of one robot (access-control rules).
+pub fn robot_all(robot: &RobotId) -> String {
+    format!("{ROOT}/{robot}/**")
+}
+
+/// `newheel/<robot>/wheel/<wheel>/alive/*`: every token of one wheel.
+pub fn wheel_alive_any(robot: &RobotId, wheel: &WheelId) -> String {
+    format!("{ROOT}/{robot}/wheel/{wheel}/alive/*")
+}
+
+/// `newheel/sim/**`: the simulator's own keys.
+pub fn sim_all() -> String {
+    format!("{ROOT}/sim/**")
+}
+
+/// `newheel/hw/**`: every module's hardware keys.
+pub fn hw_all() -> String {
+    format!("{ROOT}/{HW}/**")
+}
+
 /// The robot id the hardware space uses; refused as a robot id by
 /// [`robot_id_allowed`].
 pub const HW: &str = "hw";

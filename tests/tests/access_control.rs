@@ -7,7 +7,7 @@
 //! by what did (not) arrive and what did (not) change.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Duration;
 
 use newheel_net::{
@@ -20,7 +20,10 @@ use newheel_schemas::{
 };
 use newheel_tests::net::{STEP, spawn_body_on, spawn_wheel_on, status, wait_status, within};
 use newheel_tests::repo_root;
-use rcgen::{BasicConstraints, CertificateParams, DnType, IsCa, Issuer, KeyPair};
+
+#[path = "common/tls.rs"]
+mod tls;
+use tls::{certificates, pw, scratch};
 use zenoh::Session;
 
 const ROBOT: &str = "rover";
@@ -30,37 +33,6 @@ const SQUARE: [(f64, f64, f64); 4] = [
     (-0.3, -0.3, 0.0),
     (0.3, -0.3, 0.0),
 ];
-
-/// A fresh directory for this test's certificates and dictionary.
-fn scratch() -> PathBuf {
-    let d = std::env::temp_dir().join(format!("newheel-acl-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-/// A CA and a router certificate for 127.0.0.1 / localhost, as PEM files.
-fn certificates(dir: &Path) {
-    let ca_key = KeyPair::generate().unwrap();
-    let mut ca = CertificateParams::new(Vec::<String>::new()).unwrap();
-    ca.is_ca = IsCa::Ca(BasicConstraints::Unconstrained);
-    ca.distinguished_name
-        .push(DnType::CommonName, "newheel test CA");
-    let ca_cert = ca.self_signed(&ca_key).unwrap();
-    let issuer = Issuer::new(ca, ca_key);
-    let key = KeyPair::generate().unwrap();
-    let mut params =
-        CertificateParams::new(vec!["localhost".to_owned(), "127.0.0.1".to_owned()]).unwrap();
-    params.distinguished_name.push(DnType::CommonName, "router");
-    let cert = params.signed_by(&key, &issuer).unwrap();
-    std::fs::write(dir.join("ca.pem"), ca_cert.pem()).unwrap();
-    std::fs::write(dir.join("router.pem"), cert.pem()).unwrap();
-    std::fs::write(dir.join("router-key.pem"), key.serialize_pem()).unwrap();
-}
-
-fn pw(user: &str) -> String {
-    format!("pw-{user}-{}", std::process::id())
-}
 
 /// Opens the router from config/zenoh/router.json5 with this test's files
 /// and a port-0 TLS listener; returns it and its endpoint.
@@ -170,8 +142,8 @@ fn drive(vx: f64) -> DriveCommand {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn only_the_operator_commands_through_the_secured_router() {
-    let dir = scratch();
-    certificates(&dir);
+    let dir = scratch("acl");
+    certificates(&dir, &[]);
     let (router, endpoint) = router(&dir).await;
 
     // Without credentials (with or without the CA), or with a wrong

@@ -18,6 +18,8 @@
 //! - `record`: one robot's traffic into an MCAP file ([`RecordArgs`]);
 //!   `replay`: what a recording holds, and its trajectory plot
 //!   ([`ReplayArgs`]);
+//! - `acl`: the router configuration with per-robot access control for a
+//!   fleet file ([`AclArgs`], the rules in [`newheel_formats::fleet`]);
 //! - `remote`: what the remote commands share (the `--timeout` flag, the
 //!   per-command runtime and Zenoh session).
 //!
@@ -25,6 +27,7 @@
 //! wait timed out; 2 a local error (bad arguments, the Zenoh session
 //! cannot open); 130 `goto --wait` interrupted by Ctrl-C.
 
+mod acl;
 mod command;
 mod record;
 mod remote;
@@ -39,6 +42,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+use acl::AclArgs;
 use command::{DriveArgs, FailArgs, GotoArgs, ModeArgs, RobotArgs, WheelArgs};
 use record::RecordArgs;
 use replay::ReplayArgs;
@@ -165,13 +169,25 @@ pub enum Command {
     ///
     /// Example: newheel replay run.mcap --plot run.svg
     Replay(ReplayArgs),
+
+    /// Write the Zenoh router configuration for a fleet, with per-robot
+    /// access control generated from a fleet file: an operator commands
+    /// only their robots, an observer only watches, each module publishes
+    /// only its own state and reads only its own setpoints, and only the
+    /// simulator touches the simulator's keys. Default deny; TLS with
+    /// usrpwd, or mTLS common names with --mtls.
+    ///
+    /// Example: newheel acl --fleet config/zenoh/fleet/fleet.toml > router.json5
+    Acl(AclArgs),
 }
 
 /// Runs a parsed command line and returns the process exit code. Errors are
 /// printed to stderr with their whole cause chain.
 pub fn run(cli: Cli) -> ExitCode {
-    if !matches!(cli.command, Command::Solve(_) | Command::Replay(_))
-        && std::env::var_os("RUST_LOG").is_some()
+    if !matches!(
+        cli.command,
+        Command::Solve(_) | Command::Replay(_) | Command::Acl(_)
+    ) && std::env::var_os("RUST_LOG").is_some()
     {
         // Logs only on request: a command line tool's stderr is for its
         // own messages.
@@ -193,6 +209,7 @@ pub fn run(cli: Cli) -> ExitCode {
         Command::Urdf(args) => urdf::run(&args),
         Command::Record(args) => record::run(&args),
         Command::Replay(args) => replay::run(&args),
+        Command::Acl(args) => acl::run(&args),
     };
     match result {
         Ok(code) => code,

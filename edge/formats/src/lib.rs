@@ -2,6 +2,8 @@
 //!
 //! - [`description`] — the TOML robot description that the CLI, the body
 //!   and the simulator share.
+//! - [`fleet`] — fleet files and the router configuration with per-robot
+//!   access control generated from them (`newheel acl`).
 //! - [`urdf`] — URDF export and import of a robot model (urdf-rs).
 //! - [`record`] — MCAP recordings: the [`record::Recorder`] that writes
 //!   typed events (with Foxglove scene channels), reading them back, and
@@ -15,6 +17,7 @@
 //! and must never import zenoh, tokio or clap.
 
 pub mod description;
+pub mod fleet;
 pub mod plot;
 pub mod record;
 pub mod trace;
