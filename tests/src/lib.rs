@@ -12,7 +12,8 @@
 //! - [`net`]: a per-test listening hub on `tcp/127.0.0.1:0`, agents in
 //!   process or as child processes, status and command helpers;
 //! - [`procs`]: agents as child processes and the subscriptions that
-//!   watch them.
+//!   watch them;
+//! - [`routers`]: Zenoh routers as child processes, and their clients.
 
 // Test support: a panic is how a test reports a broken harness.
 #![allow(clippy::expect_used, clippy::unwrap_used)]
@@ -20,6 +21,7 @@
 pub mod bench;
 pub mod net;
 pub mod procs;
+pub mod routers;
 
 use std::path::PathBuf;
 use std::process::{Child, Command, Output};

@@ -12,11 +12,8 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use std::path::PathBuf;
-use std::process::{Command as Process, Stdio};
 use std::time::{Duration, Instant};
 
-use newheel_net::{Mode, ZenohArgs, open_session};
 use newheel_schemas::{Command, GotoCommand, WireFormat};
 use newheel_tests::bench::failsafe::body_failover;
 use newheel_tests::net::{Hub, STEP, command, online, status, wait_status, within};
@@ -24,9 +21,8 @@ use newheel_tests::procs::{
     acked, all_wheels, body, drain, drive, is_online, next_state, next_status, peer_flags, signal,
     square, state_sub, status_sub,
 };
-use newheel_tests::{ChildGuard, bin};
+use newheel_tests::routers::{client, client_flags, free_port, start_router};
 use newheel_wheel_agent::core::DEFAULT_STATE_PERIOD;
-use zenoh::Session;
 
 fn ms(d: Duration) -> f64 {
     d.as_secs_f64() * 1e3
@@ -103,83 +99,6 @@ async fn killed_body_agent_wheels_stop_and_a_restarted_body_is_not_ignored_as_st
     );
 }
 
-/// Flags for a client of a router at `endpoint`.
-fn client_flags(endpoint: &str) -> Vec<String> {
-    ["--mode", "client", "-e", endpoint]
-        .map(String::from)
-        .to_vec()
-}
-
-/// A client session of the test's, through the router at `endpoint`.
-async fn client(endpoint: &str) -> Session {
-    let args = ZenohArgs {
-        mode: Some(Mode::Client),
-        connect: vec![endpoint.to_owned()],
-        no_default_endpoints: true,
-        ..ZenohArgs::default()
-    };
-    within("opening a client session", open_session(&args))
-        .await
-        .expect("client session")
-}
-
-/// `zenohd` if it is installed (or named by `NEWHEEL_ZENOHD`), else the
-/// bare router of this crate, `newheel-router`.
-fn router_program() -> (PathBuf, Vec<String>) {
-    let zenohd = std::env::var_os("NEWHEEL_ZENOHD")
-        .map(PathBuf::from)
-        .or_else(|| {
-            std::env::var_os("PATH").and_then(|p| {
-                std::env::split_paths(&p)
-                    .map(|d| d.join("zenohd"))
-                    .find(|f| f.is_file())
-            })
-        });
-    match zenohd {
-        // zenohd: no multicast scouting, no plugins, loopback only.
-        Some(z) => (
-            z,
-            [
-                "--no-multicast-scouting",
-                "--cfg",
-                "plugins_loading/enabled:false",
-            ]
-            .map(String::from)
-            .to_vec(),
-        ),
-        None => (bin("newheel-router"), Vec::new()),
-    }
-}
-
-/// Starts the router listening on `endpoint`; returns once it accepts TCP
-/// connections.
-async fn start_router(endpoint: &str, port: u16) -> ChildGuard {
-    let (program, mut args) = router_program();
-    args.extend(["-l".to_owned(), endpoint.to_owned()]);
-    let logs = std::env::var_os("NEWHEEL_TEST_LOGS").is_some();
-    let child = Process::new(&program)
-        .args(&args)
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(if logs {
-            Stdio::inherit()
-        } else {
-            Stdio::null()
-        })
-        .spawn()
-        .unwrap_or_else(|e| panic!("spawning {}: {e}", program.display()));
-    let router = ChildGuard(child);
-    let start = Instant::now();
-    while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
-        assert!(
-            start.elapsed() < STEP,
-            "the router never listened on {port}"
-        );
-        tokio::time::sleep(Duration::from_millis(10)).await;
-    }
-    router
-}
-
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn router_restart_client_agents_reconnect_and_the_robot_recovers() {
     const R: &str = "fk3";
@@ -188,13 +107,9 @@ async fn router_restart_client_agents_reconnect_and_the_robot_recovers() {
     // a test machine; the router then fails to start and the test says
     // so). The restart needs a fixed port, which is why port 0 cannot be
     // handed to the router itself.
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
+    let port = free_port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
-    let router = start_router(&endpoint, port).await;
+    let router = start_router(&endpoint, port, &[]).await;
     let flags = client_flags(&endpoint);
     let _wheels = square(R, &flags);
     let _body = body(R, &flags);
@@ -220,7 +135,7 @@ async fn router_restart_client_agents_reconnect_and_the_robot_recovers() {
         tokio::time::sleep(Duration::from_millis(10)).await;
     }
     let t0 = Instant::now();
-    let _router = start_router(&endpoint, port).await;
+    let _router = start_router(&endpoint, port, &[]).await;
     let listening = t0.elapsed();
 
     // No manual action: the agents reconnect by themselves and the body
