@@ -220,6 +220,7 @@ fn table(r: &RunResult) -> String {
         ejected: r.ejected.clone(),
         detections: r.detections.clone(),
         tipped: r.tipped,
+        timeline: r.timeline.clone(),
     };
     for p in r.phases.iter().flatten() {
         phase_row(&mut o, &p.name, p);

@@ -13,7 +13,7 @@ use newheel_core::model::RobotModel;
 use newheel_formats::record::Recorder;
 use newheel_net::record::{LiveOptions, record_live};
 use newheel_net::{Mode, ZenohArgs, decode_sample, open_listening, open_session, random_instance};
-use newheel_schemas::{RobotStatus, keys};
+use newheel_schemas::{RobotStatus, WheelId, WheelLimits, keys};
 use newheel_wheel_agent::core::WheelCoreConfig;
 use newheel_wheel_agent::{HardwareKind, WheelAgentConfig};
 use tokio::sync::watch;
@@ -122,7 +122,12 @@ pub async fn run_distributed(scenario: &Scenario, opts: &Options) -> Result<(Run
     agents.shut_down().await;
     let _ = hub.close().await;
     let (results, trace) = driven?;
-    let ids: Vec<String> = model.wheels().iter().map(|w| w.id.to_string()).collect();
+    let ids: Vec<String> = model
+        .wheels()
+        .iter()
+        .map(|w| w.id.to_string())
+        .chain(scenario.attachments().map(|a| a.wheel.clone()))
+        .collect();
     Ok((
         crate::result::combine(&scenario.name, &ids, results)?,
         trace,
@@ -233,8 +238,21 @@ impl Agents {
         self.tasks.push(tokio::spawn(async move {
             newheel_body_agent::run(cfg, s, stopped(rx)).await
         }));
-        for w in model.wheels() {
-            let mut core = WheelCoreConfig::new(w.id.clone(), random_instance(), w.limits);
+        // Fresh modules the scenario plugs in later: their agents start
+        // now and wait, uncoupled, as a spare on a shelf would.
+        let spares = scenario.attachments().filter_map(|a| {
+            let wheel = WheelId::new(a.wheel.clone()).ok()?;
+            let limits = model.wheel(&WheelId::new(a.replaces.clone()).ok()?)?.limits;
+            Some((wheel, limits))
+        });
+        let modules: Vec<(WheelId, WheelLimits)> = model
+            .wheels()
+            .iter()
+            .map(|w| (w.id.clone(), w.limits))
+            .chain(spares)
+            .collect();
+        for (id, limits) in modules {
+            let mut core = WheelCoreConfig::new(id, random_instance(), limits);
             if !scenario.detectors.wheel() {
                 core.detection = None;
             }
@@ -288,6 +306,10 @@ fn tell(t: f64, note: &Note<'_>) {
             d.detection.by.as_str(),
             d.detection.evidence.detector.as_str(),
             d.detection.action
+        ),
+        Note::Attached(a) => eprintln!(
+            "  t {t:5.1} s: fresh module {} plugged in at {}'s mount",
+            a.wheel, a.replaces
         ),
         Note::Reached => eprintln!("  t {t:5.1} s: goal reached"),
         Note::Progress(_) => {}

@@ -13,7 +13,7 @@ use newheel_schemas::{
 use crate::physics::{HwFault, Robot};
 use crate::result::{
     DetectionResult, ForceStats, PhaseResult, REACH_HEADING_RAD, REACH_POSITION_M, RunError,
-    SAMPLE_PERIOD, pose_error, sample_of,
+    SAMPLE_PERIOD, TimelineEntry, TimelineEvent, pose_error, sample_of,
 };
 use crate::scenario::{Phase, Scenario};
 
@@ -35,6 +35,8 @@ pub struct BodyView {
     pub odom: Pose2,
     /// Wheels the strategy recommends ejecting.
     pub eject_recommended: Vec<WheelId>,
+    /// Wheels in the body's model now.
+    pub wheels: usize,
 }
 
 /// One automatic detection, timed on the world's clock.
@@ -68,6 +70,8 @@ pub enum Note<'a> {
     EjectAdvised(&'a WheelId),
     /// A detection, as the body logged it.
     Detected(&'a Detected),
+    /// A fresh module was plugged in.
+    Attached(&'a crate::scenario::AttachEvent),
     /// The goal was reached.
     Reached,
 }
@@ -95,6 +99,15 @@ pub trait World {
 
     /// Repairs a module's hardware.
     fn repair(&mut self, wheel: &WheelId);
+
+    /// Plugs a fresh module `wheel` in at the mount of `replaces`, of the
+    /// same kind (its limits); its agent joins the robot as any module
+    /// does.
+    ///
+    /// # Errors
+    ///
+    /// `replaces` is not a module of the robot, or `wheel` is one already.
+    fn attach(&mut self, wheel: &WheelId, replaces: &WheelId) -> Result<(), RunError>;
 
     /// Puts the robot back at `pose`, at rest, its odometry reset too.
     ///
@@ -146,6 +159,14 @@ pub fn run_phases<W: World>(
         let (result, samples) = PhaseRun::new(world, scenario, phase, trace).run(world, note)?;
         trace.samples.extend(samples);
         results.push(result);
+        // Fresh modules plugged in during the phase join the trace's
+        // wheels, in the physics' order (their headings' slots).
+        world.with_robot(|r| {
+            for m in r.modules.iter().skip(trace.wheel_ids.len()) {
+                trace.wheel_ids.push(m.id.to_string());
+                trace.wheel_mounts.push((m.mount.x, m.mount.y));
+            }
+        });
     }
     Ok(results)
 }
@@ -158,6 +179,10 @@ struct PhaseRun<'a> {
     t0: f64,
     failures: Vec<&'a crate::scenario::FailureEvent>,
     ejections: Vec<&'a crate::scenario::EjectEvent>,
+    attachments: Vec<&'a crate::scenario::AttachEvent>,
+    timeline: Vec<TimelineEntry>,
+    /// The mode and model size last put on the timeline.
+    shape: Option<(MotionMode, usize)>,
     goal_sent: bool,
     /// The body has shown this goal not yet reached: the previous phase
     /// may have had the same goal, reached.
@@ -215,6 +240,9 @@ impl<'a> PhaseRun<'a> {
             t0,
             failures: phase.failures.iter().collect(),
             ejections: phase.ejections.iter().collect(),
+            attachments: phase.attachments.iter().collect(),
+            timeline: Vec::new(),
+            shape: None,
             goal_sent: false,
             seen_unreached: false,
             reached_at: None,
@@ -242,6 +270,9 @@ impl<'a> PhaseRun<'a> {
         for e in &self.ejections {
             t = t.min(self.t0 + e.at);
         }
+        for a in &self.attachments {
+            t = t.min(self.t0 + a.at);
+        }
         if !self.goal_sent {
             t = t.min(self.t0 + GOAL_DELAY_S);
         }
@@ -256,7 +287,9 @@ impl<'a> PhaseRun<'a> {
         loop {
             self.timed_events(world, note)?;
             if self.observe(world, note) {
-                note(world.now() - self.t0, Note::Reached);
+                let tp = world.now() - self.t0;
+                self.mark(tp, TimelineEvent::Reached);
+                note(tp, Note::Reached);
                 break;
             }
             if world.now() - self.t0 >= self.phase.timeout {
@@ -274,7 +307,9 @@ impl<'a> PhaseRun<'a> {
         world: &mut W,
         note: &mut dyn FnMut(f64, Note<'_>),
     ) -> Result<(), RunError> {
+        // Due with a hair's margin; marked at the phase time itself.
         let tp = world.now() - self.t0 + 1e-9;
+        let at = world.now() - self.t0;
         let (due, later): (Vec<_>, Vec<_>) = self.failures.iter().partition(|f| f.at <= tp);
         self.failures = later;
         for f in due {
@@ -286,6 +321,13 @@ impl<'a> PhaseRun<'a> {
             if let Ok(w) = WheelId::new(f.wheel.clone()) {
                 world.fail(&w, fault);
             }
+            self.mark(
+                at,
+                TimelineEvent::Failed {
+                    wheel: f.wheel.clone(),
+                    kind: f.kind,
+                },
+            );
             note(tp, Note::Fails(f));
         }
         let (due, later): (Vec<_>, Vec<_>) = self.ejections.iter().partition(|e| e.at <= tp);
@@ -293,9 +335,16 @@ impl<'a> PhaseRun<'a> {
         for e in due {
             if let Ok(wheel) = WheelId::new(e.wheel.clone()) {
                 let reply = world.command(Command::Eject(WheelCommand { wheel }))?;
+                self.mark(
+                    at,
+                    TimelineEvent::EjectRequested {
+                        wheel: e.wheel.clone(),
+                    },
+                );
                 note(tp, Note::Ejected(&e.wheel, &reply));
             }
         }
+        self.attach_due(world, tp, at, note)?;
         if !self.goal_sent && tp >= GOAL_DELAY_S {
             let g = self.goal;
             let reply = world.command(Command::Goto(GotoCommand {
@@ -315,6 +364,40 @@ impl<'a> PhaseRun<'a> {
         Ok(())
     }
 
+    /// The fresh modules due by `tp`, plugged in and marked at `at`.
+    fn attach_due<W: World>(
+        &mut self,
+        world: &mut W,
+        tp: f64,
+        at: f64,
+        note: &mut dyn FnMut(f64, Note<'_>),
+    ) -> Result<(), RunError> {
+        let (due, later): (Vec<_>, Vec<_>) = self.attachments.iter().partition(|a| a.at <= tp);
+        self.attachments = later;
+        for a in due {
+            let ids = (
+                WheelId::new(a.wheel.clone()),
+                WheelId::new(a.replaces.clone()),
+            );
+            let (Ok(wheel), Ok(replaces)) = ids else {
+                return Err(RunError::UnknownWheel {
+                    scenario: self.scenario.name.clone(),
+                    wheel: a.wheel.clone(),
+                });
+            };
+            world.attach(&wheel, &replaces)?;
+            self.mark(
+                at,
+                TimelineEvent::Attached {
+                    wheel: a.wheel.clone(),
+                    replaces: a.replaces.clone(),
+                },
+            );
+            note(tp, Note::Attached(a));
+        }
+        Ok(())
+    }
+
     /// Reads the body and the ground truth; true once the goal is reached.
     fn observe<W: World>(&mut self, world: &W, note: &mut dyn FnMut(f64, Note<'_>)) -> bool {
         let now = world.now();
@@ -324,6 +407,11 @@ impl<'a> PhaseRun<'a> {
             self.modes.push(view.mode);
             note(tp, Note::Mode(view.mode));
         }
+        if self.shape != Some((view.mode, view.wheels)) {
+            self.shape = Some((view.mode, view.wheels));
+            let (mode, wheels) = (view.mode, view.wheels);
+            self.mark(tp, TimelineEvent::Mode { mode, wheels });
+        }
         for w in &view.eject_recommended {
             if !self.eject_advice.contains(w) {
                 self.eject_advice.push(w.clone());
@@ -332,6 +420,11 @@ impl<'a> PhaseRun<'a> {
         }
         let found = world.detections_since(self.t0);
         for d in found.iter().skip(self.detections_told) {
+            let event = TimelineEvent::Detected {
+                wheel: d.wheel.to_string(),
+                kind: d.kind,
+            };
+            self.mark(d.t - self.t0, event);
             note(d.t - self.t0, Note::Detected(d));
         }
         self.detections_told = self.detections_told.max(found.len());
@@ -400,8 +493,18 @@ impl<'a> PhaseRun<'a> {
             eject_recommended: self.eject_advice.iter().map(|w| w.to_string()).collect(),
             ejected,
             detections,
+            timeline: self.timeline,
         };
         (result, self.samples)
+    }
+
+    /// Puts `event` on the phase's timeline at `tp` s into the phase.
+    fn mark(&mut self, tp: f64, event: TimelineEvent) {
+        self.timeline.push(TimelineEntry {
+            t_s: tp,
+            phase: self.phase.name.clone(),
+            event,
+        });
     }
 }
 

@@ -161,6 +161,29 @@ impl FastSim {
         self.with(r, |c, p, t| c.decouple(p, t, k));
     }
 
+    /// Plugs a fresh module `wheel` of the kind of `replaces` into robot
+    /// `r` at `replaces`' mount: a new physical module and a new agent,
+    /// which announces itself to the body as any joining module does.
+    /// `false` if `replaces` is unknown or `wheel` exists already.
+    pub fn attach(&mut self, r: usize, wheel: &WheelId, replaces: &WheelId) -> bool {
+        let cores = &self.robots[r].cores;
+        let (Some(old), None) = (cores.index(replaces), cores.index(wheel)) else {
+            return false;
+        };
+        let (limits, mount) = {
+            let m = &self.robots[r].physics.modules[old];
+            (m.limits, m.mount)
+        };
+        let k = self.robots[r]
+            .physics
+            .add_module(wheel.clone(), limits, mount);
+        let mut cfg = WheelCoreConfig::new(wheel.clone(), InstanceId(k as u64 + 1), limits);
+        cfg.detection = self.wheel_detectors;
+        self.robots[r].cores.wheels.push(WheelCore::new(cfg));
+        self.with(r, |c, p, t| c.couple(p, t, k, mount));
+        true
+    }
+
     /// Makes a module's hardware fail (announced or silent).
     pub fn fail(&mut self, r: usize, wheel: &WheelId, fault: HwFault) -> bool {
         match self.robots[r].cores.index(wheel) {

@@ -339,6 +339,14 @@ impl Robot {
         m.steer_rate = 0.0;
     }
 
+    /// Plugs a fresh module in at `mount` (a replacement); returns its
+    /// index.
+    pub fn add_module(&mut self, id: WheelId, limits: WheelLimits, mount: Mount) -> usize {
+        self.modules.push(Module::new(id, limits, mount));
+        self.level_loads = None;
+        self.modules.len() - 1
+    }
+
     /// Forgets the cached loads (after modules were added or removed).
     pub fn invalidate_loads(&mut self) {
         self.level_loads = None;

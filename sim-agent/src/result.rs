@@ -69,6 +69,61 @@ pub struct DetectionResult {
     pub latency_s: Option<f64>,
 }
 
+/// One thing that happened in a run, timed from its phase's start: the
+/// run's timeline in the JSON (`{"t_s": 4.0, "phase": "…", "event":
+/// "attached", "wheel": "w5", "replaces": "w1"}`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TimelineEntry {
+    /// s after the phase started.
+    pub t_s: f64,
+    /// The phase.
+    pub phase: String,
+    /// What happened.
+    #[serde(flatten)]
+    pub event: TimelineEvent,
+}
+
+/// What a timeline entry records.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "event", rename_all = "snake_case")]
+pub enum TimelineEvent {
+    /// The body's mode, or the number of wheels its model has, changed.
+    Mode {
+        /// The mode now.
+        mode: MotionMode,
+        /// Wheels in the model now.
+        wheels: usize,
+    },
+    /// A module's hardware failed (the scenario's event).
+    Failed {
+        /// The module.
+        wheel: String,
+        /// What failed.
+        kind: FailureKind,
+    },
+    /// A detector found a failure.
+    Detected {
+        /// The module.
+        wheel: String,
+        /// What it found.
+        kind: FailureKind,
+    },
+    /// An ejection was asked for (by the scenario).
+    EjectRequested {
+        /// The module.
+        wheel: String,
+    },
+    /// A fresh module was plugged in.
+    Attached {
+        /// The fresh module.
+        wheel: String,
+        /// The module whose mount it took.
+        replaces: String,
+    },
+    /// The body reported the goal reached.
+    Reached,
+}
+
 /// What one phase (or a whole single-phase run) measured.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct PhaseResult {
@@ -100,6 +155,8 @@ pub struct PhaseResult {
     /// The robot tipped over (its centre of mass left the support
     /// polygon): the phase failed.
     pub tipped: bool,
+    /// What happened, in order.
+    pub timeline: Vec<TimelineEntry>,
 }
 
 /// A whole run.
@@ -136,6 +193,8 @@ pub struct RunResult {
     pub detections: Vec<DetectionResult>,
     /// The robot tipped over in some phase.
     pub tipped: bool,
+    /// What happened, over all phases (times from each phase's start).
+    pub timeline: Vec<TimelineEntry>,
     /// Per phase, for multi-phase scenarios.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub phases: Option<Vec<PhaseResult>>,
@@ -236,8 +295,19 @@ impl ForceStats {
         }
     }
 
-    /// Records one sample of `robot`'s contact forces.
+    /// Records one sample of `robot`'s contact forces (a module plugged
+    /// in since gets its slots).
     pub fn record(&mut self, robot: &Robot) {
+        let n = robot.modules.len().max(self.n.len());
+        for v in [
+            &mut self.peak,
+            &mut self.sum,
+            &mut self.planned,
+            &mut self.longitudinal,
+        ] {
+            v.resize(n, 0.0);
+        }
+        self.n.resize(n, 0);
         let moving = robot.velocity.norm() > 1e-3 || robot.omega.abs() > 1e-3;
         for (k, m) in robot.modules.iter().enumerate() {
             if m.attached && m.drives() {
@@ -259,18 +329,21 @@ impl ForceStats {
             .modules
             .iter()
             .enumerate()
-            .filter(|(k, m)| self.peak[*k] > 0.0 || (m.attached && m.drives()))
+            .filter(|(k, m)| {
+                self.peak.get(*k).is_some_and(|p| *p > 0.0) || (m.attached && m.drives())
+            })
             .map(|(k, m)| {
+                let samples = self.n.get(k).copied().unwrap_or(0);
                 let mean = |v: &[f64]| {
-                    if self.n[k] > 0 {
-                        v[k] / self.n[k] as f64
+                    if samples > 0 {
+                        v[k] / samples as f64
                     } else {
                         0.0
                     }
                 };
                 WheelForces {
                     id: m.id.to_string(),
-                    peak_force_n: self.peak[k],
+                    peak_force_n: self.peak.get(k).copied().unwrap_or(0.0),
                     mean_force_n: mean(&self.sum),
                     planned_force_n: mean(&self.planned),
                     longitudinal_force_n: mean(&self.longitudinal),
@@ -363,6 +436,10 @@ pub fn combine(
             .collect(),
         scenario: scenario.to_owned(),
         tipped: results.iter().any(|p| p.tipped),
+        timeline: results
+            .iter()
+            .flat_map(|p| p.timeline.iter().cloned())
+            .collect(),
         reached: results.iter().all(|p| p.reached),
         time_s: total(&|p| p.time_s),
         final_pose: last.final_pose,

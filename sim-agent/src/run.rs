@@ -104,6 +104,11 @@ fn run_fast_with(
             progress(phase, t);
         }
     })?;
+    // Fresh modules plugged in count among the wheels measured.
+    let ids: Vec<String> = ids
+        .into_iter()
+        .chain(scenario.attachments().map(|a| a.wheel.clone()))
+        .collect();
     Ok((combine(&scenario.name, &ids, results)?, trace))
 }
 
@@ -149,6 +154,17 @@ impl World for FastWorld<'_, '_> {
         self.sim.repair(self.r, wheel);
     }
 
+    fn attach(&mut self, wheel: &WheelId, replaces: &WheelId) -> Result<(), RunError> {
+        if self.sim.attach(self.r, wheel, replaces) {
+            Ok(())
+        } else {
+            Err(RunError::UnknownWheel {
+                scenario: String::new(),
+                wheel: format!("{wheel} (replacing {replaces})"),
+            })
+        }
+    }
+
     fn reset(&mut self, pose: Pose2) -> Result<(), RunError> {
         self.sim.reset(self.r, pose);
         Ok(())
@@ -168,6 +184,7 @@ impl World for FastWorld<'_, '_> {
             eject_recommended: body.solution().map_or_else(Vec::new, |s| {
                 s.eject.iter().map(|(w, _)| w.clone()).collect()
             }),
+            wheels: body.model().map_or(0, |m| m.len()),
         }
     }
 

@@ -49,6 +49,21 @@ pub struct EjectEvent {
     pub at: f64,
 }
 
+/// A fresh module plugged in where an ejected one was (the paper's
+/// promise: replace a failed module).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AttachEvent {
+    /// The fresh module's id (not on the robot yet).
+    pub wheel: String,
+    /// The module it replaces: the fresh one is of the same kind (its
+    /// limits) and goes on at its mount.
+    pub replaces: String,
+    /// When, s after the phase starts.
+    #[serde(default)]
+    pub at: f64,
+}
+
 /// A detection a phase must make.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -143,6 +158,9 @@ pub struct Phase {
     /// Modules whose hardware is repaired at the start of the phase.
     #[serde(default)]
     pub repairs: Vec<String>,
+    /// Fresh modules plugged in where ejected ones were.
+    #[serde(default)]
+    pub attachments: Vec<AttachEvent>,
     /// Expected outcome.
     #[serde(default)]
     pub expect: Expect,
@@ -269,6 +287,7 @@ impl Scenario {
     ///
     /// The unknown wheel's id.
     pub fn check_wheels(&self, ids: &[String]) -> Result<(), String> {
+        let spares: Vec<&String> = self.attachments().map(|a| &a.wheel).collect();
         for p in &self.phases {
             for w in p
                 .failures
@@ -276,13 +295,19 @@ impl Scenario {
                 .map(|f| &f.wheel)
                 .chain(p.ejections.iter().map(|e| &e.wheel))
                 .chain(&p.repairs)
+                .chain(p.attachments.iter().map(|a| &a.replaces))
             {
-                if !ids.contains(w) {
+                if !ids.contains(w) && !spares.contains(&w) {
                     return Err(w.clone());
                 }
             }
         }
         Ok(())
+    }
+
+    /// Every fresh module the scenario plugs in, in order.
+    pub fn attachments(&self) -> impl Iterator<Item = &AttachEvent> {
+        self.phases.iter().flat_map(|p| p.attachments.iter())
     }
 
     fn check(&self) -> Result<(), String> {
@@ -302,8 +327,17 @@ impl Scenario {
             }
             if p.failures.iter().any(|f| !f.at.is_finite() || f.at < 0.0)
                 || p.ejections.iter().any(|e| !e.at.is_finite() || e.at < 0.0)
+                || p.attachments
+                    .iter()
+                    .any(|a| !a.at.is_finite() || a.at < 0.0)
             {
                 return Err(format!("phase {:?}: event times must be ≥ 0", p.name));
+            }
+            if let Some(a) = p.attachments.iter().find(|a| a.wheel == a.replaces) {
+                return Err(format!(
+                    "phase {:?}: {} cannot replace itself: name the fresh module",
+                    p.name, a.wheel
+                ));
             }
         }
         if !(self.terrain.slope.is_finite() && self.terrain.slope.abs() < 0.6) {

@@ -133,6 +133,28 @@ impl World for ZenohWorld {
         }
     }
 
+    /// The fresh module goes into the simulator's world; its agent has
+    /// been running since the start (`distributed::Agents`), waiting for a
+    /// coupling, and joins the robot once the simulator reports one.
+    fn attach(&mut self, wheel: &WheelId, replaces: &WheelId) -> Result<(), RunError> {
+        let mut w = self
+            .world
+            .lock()
+            .map_err(|_| RunError::Remote("the simulator's world is poisoned".to_owned()))?;
+        let unknown = || RunError::UnknownWheel {
+            scenario: String::new(),
+            wheel: format!("{wheel} (replacing {replaces})"),
+        };
+        if w.module_mut(wheel).is_some() {
+            return Err(unknown());
+        }
+        let (r, k) = w.module_mut(replaces).ok_or_else(unknown)?;
+        let robot = &mut w.robots[r];
+        let (limits, mount) = (robot.modules[k].limits, robot.modules[k].mount);
+        robot.add_module(wheel.clone(), limits, mount);
+        Ok(())
+    }
+
     fn reset(&mut self, pose: Pose2) -> Result<(), RunError> {
         if let Ok(mut w) = self.world.lock() {
             w.robots[0].reset(pose);
@@ -168,6 +190,11 @@ impl World for ZenohWorld {
                 goal: s.goal,
                 goal_reached: s.goal_reached,
                 odom: s.pose,
+                wheels: s
+                    .wheels
+                    .iter()
+                    .filter(|w| w.online && !s.ejected.contains(&w.id))
+                    .count(),
                 eject_recommended: s.eject_recommended,
             },
             None => BodyView {
@@ -176,6 +203,7 @@ impl World for ZenohWorld {
                 goal_reached: false,
                 odom: self.with_robot(|r| r.pose),
                 eject_recommended: Vec::new(),
+                wheels: 0,
             },
         }
     }

@@ -135,3 +135,54 @@ async fn a_silent_drive_failure_is_detected_over_zenoh_and_the_robot_still_arriv
             .contains(&newheel_schemas::MotionMode::SteeredDrag)
     );
 }
+
+/// Issue 18 over the network: the `replace` scenario with every agent its
+/// own Zenoh peer. The fresh module's agent runs from the start, uncoupled
+/// (a spare on the shelf); once the simulator plugs it in at the ejected
+/// module's mount it announces itself and the body takes it into the
+/// model: omni → dead drag → 3-wheel omni → 4-wheel omni, and the body
+/// declares arrival. Ground truth is judged at the distributed allowance
+/// (a drag phase is in it, see DISTRIBUTED_DRAG_WITHIN_M).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_module_is_replaced_over_zenoh_and_the_robot_arrives_on_four_wheels() {
+    use newheel_schemas::MotionMode::{DeadDrag, Omni};
+    use newheel_sim_agent::result::TimelineEvent;
+    let _serial = ONE_AT_A_TIME.lock().await;
+    let s = Scenario::load("replace").unwrap();
+    let opts = Options {
+        listen: "tcp/127.0.0.1:0".to_owned(),
+        narrate: false,
+        record: None,
+        ros2: false,
+    };
+    let (dist, _) = tokio::time::timeout(
+        std::time::Duration::from_secs(200),
+        run_distributed(&s, &opts),
+    )
+    .await
+    .expect("the distributed run finishes")
+    .unwrap();
+    let shapes: Vec<_> = dist
+        .timeline
+        .iter()
+        .filter_map(|e| match e.event {
+            TimelineEvent::Mode { mode, wheels } => Some((mode, wheels)),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(
+        shapes,
+        [(Omni, 4), (DeadDrag, 4), (Omni, 3), (Omni, 4)],
+        "{:#?}",
+        dist.timeline
+    );
+    assert!(
+        dist.time_s < s.phases[0].timeout,
+        "the body never declared arrival: {dist:?}"
+    );
+    assert!(
+        dist.pose_error.position_m <= DISTRIBUTED_DRAG_WITHIN_M,
+        "{dist:?}"
+    );
+    assert_eq!(dist.ejected, ["w1"]);
+}

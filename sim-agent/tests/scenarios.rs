@@ -3,7 +3,8 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use newheel_sim_agent::result::{REACH_HEADING_RAD, REACH_POSITION_M};
+use newheel_schemas::MotionMode;
+use newheel_sim_agent::result::{REACH_HEADING_RAD, REACH_POSITION_M, TimelineEvent};
 use newheel_sim_agent::run::run_fast;
 use newheel_sim_agent::scenario::{Detectors, Scenario, list};
 
@@ -25,6 +26,7 @@ fn check(name: &str) {
             ejected: res.ejected.clone(),
             detections: res.detections.clone(),
             tipped: res.tipped,
+            timeline: res.timeline.clone(),
         }]
     });
     assert_eq!(phases.len(), s.phases.len());
@@ -131,6 +133,51 @@ scenario_tests! {
     silent_steer_4 => "silent-steer-4",
     silent_drive_4 => "silent-drive-4",
     silent_dead_3 => "silent-dead-3",
+    replace => "replace",
+}
+
+/// The mode and model size each time either changed, from a run's
+/// timeline.
+fn shapes(r: &newheel_sim_agent::result::RunResult) -> Vec<(MotionMode, usize)> {
+    r.timeline
+        .iter()
+        .filter_map(|e| match e.event {
+            TimelineEvent::Mode { mode, wheels } => Some((mode, wheels)),
+            _ => None,
+        })
+        .collect()
+}
+
+/// The paper's promise, end to end in fast mode: a module fails and is
+/// dragged, is ejected, and a fresh one plugged in at its mount joins
+/// without a restart: omni → dead drag → 3-wheel omni → 4-wheel omni, in
+/// the order of the timeline's events, and the goal reached.
+#[test]
+fn replace_goes_omni_drag_three_wheel_omni_four_wheel_omni() {
+    let s = Scenario::load("replace").unwrap();
+    let (r, trace) = run_fast(&s, &mut |_, _| {}).unwrap();
+    assert!(r.reached, "{r:?}");
+    use MotionMode::{DeadDrag, Omni};
+    assert_eq!(shapes(&r), [(Omni, 4), (DeadDrag, 4), (Omni, 3), (Omni, 4)]);
+    let at = |want: &dyn Fn(&TimelineEvent) -> bool| {
+        r.timeline
+            .iter()
+            .position(|e| want(&e.event))
+            .unwrap_or_else(|| panic!("{:?}", r.timeline))
+    };
+    let attached = at(&|e| matches!(e, TimelineEvent::Attached { wheel, .. } if wheel == "w5"));
+    let four_again = r
+        .timeline
+        .iter()
+        .rposition(|e| matches!(e.event, TimelineEvent::Mode { wheels: 4, .. }))
+        .unwrap();
+    assert!(at(&|e| matches!(e, TimelineEvent::EjectRequested { .. })) < attached);
+    assert!(attached < four_again);
+    assert_eq!(r.ejected, ["w1"]);
+    // The fresh module drove: it is in the trace and carried force.
+    assert_eq!(trace.wheel_ids.last().map(String::as_str), Some("w5"));
+    let w5 = r.wheels.iter().find(|w| w.id == "w5").expect("w5's forces");
+    assert!(w5.mean_force_n > 0.0, "{w5:?}");
 }
 
 fn peak(res: &newheel_sim_agent::result::RunResult) -> f64 {

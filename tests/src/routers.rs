@@ -93,13 +93,19 @@ pub async fn start_router(endpoint: &str, port: u16, extra: &[String]) -> ChildG
         .spawn()
         .unwrap_or_else(|e| panic!("spawning {}: {e}", program.display()));
     let router = ChildGuard(child);
+    wait_for_port(port).await;
+    router
+}
+
+/// Waits until something accepts TCP connections on 127.0.0.1:`port`;
+/// panics after [`STEP`].
+pub async fn wait_for_port(port: u16) {
     let start = Instant::now();
     while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
         assert!(
             start.elapsed() < STEP,
-            "the router never listened on {port}"
+            "nothing listened on 127.0.0.1:{port} within {STEP:?}"
         );
         tokio::time::sleep(Duration::from_millis(10)).await;
     }
-    router
 }

@@ -12,7 +12,8 @@
 //!   [`format_status`]);
 //! - `drive`, `goto [--wait]`, `stop`, `mode`, `fail`, `repair`, `eject`:
 //!   commands to one robot ([`send_command`]); `wait`: following a goal
-//!   ([`wait_for_goal`]);
+//!   ([`wait_for_goal`]); `attach`: plug a module in where the hardware
+//!   senses coupling ([`AttachArgs`]);
 //! - `urdf`: a description file or a robot's live configuration as URDF
 //!   ([`UrdfArgs`], the convention in [`newheel_formats::urdf`]);
 //! - `record`: one robot's traffic into an MCAP file ([`RecordArgs`]);
@@ -28,6 +29,7 @@
 //! cannot open); 130 `goto --wait` interrupted by Ctrl-C.
 
 mod acl;
+mod attach;
 mod command;
 mod record;
 mod remote;
@@ -43,6 +45,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 use acl::AclArgs;
+use attach::AttachArgs;
 use command::{DriveArgs, FailArgs, GotoArgs, ModeArgs, RobotArgs, WheelArgs};
 use record::RecordArgs;
 use replay::ReplayArgs;
@@ -179,6 +182,15 @@ pub enum Command {
     ///
     /// Example: newheel acl --fleet config/zenoh/fleet/fleet.toml > router.json5
     Acl(AclArgs),
+
+    /// Plug a module into a robot at a mount, where the hardware senses
+    /// the coupling (the simulator: a request on newheel/sim/ctl). The
+    /// module's agent then announces itself and the body takes it into its
+    /// model without a restart: how a failed module, once ejected, is
+    /// replaced. Exit status 1 if the simulator refuses or is not there.
+    ///
+    /// Example: newheel attach w5 r1 --mount 0.3,0.3,0
+    Attach(AttachArgs),
 }
 
 /// Runs a parsed command line and returns the process exit code. Errors are
@@ -210,6 +222,7 @@ pub fn run(cli: Cli) -> ExitCode {
         Command::Record(args) => record::run(&args),
         Command::Replay(args) => replay::run(&args),
         Command::Acl(args) => acl::run(&args),
+        Command::Attach(args) => attach::run(&args),
     };
     match result {
         Ok(code) => code,

@@ -20,7 +20,9 @@ use zenoh::Session;
 use zenoh::bytes::{Encoding, ZBytes};
 use zenoh::query::{Reply, ReplyError};
 
-use newheel_schemas::{Command, CommandReply, ErrorCode, RobotId, RobotStatus, WireFormat, keys};
+use newheel_schemas::{
+    Command, CommandReply, ErrorCode, RobotId, RobotStatus, SimReply, SimRequest, WireFormat, keys,
+};
 
 use crate::codec::FORMAT_PARAMETER;
 use crate::{NetError, decode_payload, decode_sample, encode_payload};
@@ -163,6 +165,37 @@ pub async fn query_status(
             .map_err(|source| RemoteError::BadReply {
                 key,
                 what: "RobotStatus",
+                source,
+            }),
+        Err(err) => Err(RemoteError::ReplyError {
+            key,
+            message: reply_error_text(err),
+        }),
+    }
+}
+
+/// Sends a control request to the simulator (`newheel/sim/ctl`), postcard.
+/// `Ok(None)` if no simulator answered within `timeout`.
+///
+/// # Errors
+///
+/// As [`send_command`].
+pub async fn sim_request(
+    session: &Session,
+    request: &SimRequest,
+    timeout: Duration,
+) -> Result<Option<SimReply>, RemoteError> {
+    let key = keys::sim_ctl();
+    let payload = encode_payload(request, WireFormat::Postcard)?;
+    let Some(reply) = query_first(session, &key, Some(&payload), timeout).await? else {
+        return Ok(None);
+    };
+    match reply.result() {
+        Ok(sample) => decode_sample::<SimReply>(sample)
+            .map(Some)
+            .map_err(|source| RemoteError::BadReply {
+                key,
+                what: "SimReply",
                 source,
             }),
         Err(err) => Err(RemoteError::ReplyError {
