@@ -7,7 +7,10 @@
 //! - **a session per robot**: the body and its four wheels share one
 //!   session (each agent's `run` takes the session it is given, as one
 //!   process per robot would); body ↔ wheel traffic stays in the session,
-//!   the setpoints reach the probe through the router.
+//!   the setpoints reach the probe through the router;
+//! - **two routers**: a session per robot, every other robot on a second
+//!   router connected to the first (two sites of a fleet); half the
+//!   setpoints reach the probe over the router-to-router link.
 //!
 //! Measured on every setpoint the bodies publish, as a peer at the router
 //! receives it:
@@ -150,6 +153,11 @@ pub enum Layout {
     /// wheel traffic stays inside the session, only what a remote
     /// subscriber (the probe) asks for crosses to the router.
     SessionPerRobot,
+    /// A session per robot, the robots split across two routers (every
+    /// other robot on the second, which connects to the first, as two
+    /// sites of a fleet would be): the setpoints of half the fleet reach
+    /// the probe, at the first router, over the router-to-router link.
+    TwoRouters,
 }
 
 impl Layout {
@@ -158,6 +166,7 @@ impl Layout {
         match self {
             Layout::SessionPerAgent => "",
             Layout::SessionPerRobot => "_robot_sessions",
+            Layout::TwoRouters => "_two_routers",
         }
     }
 
@@ -165,21 +174,49 @@ impl Layout {
         match self {
             Layout::SessionPerAgent => "one session per agent",
             Layout::SessionPerRobot => "one session per robot",
+            Layout::TwoRouters => "one session per robot, split across two routers",
+        }
+    }
+
+    fn env_name(self) -> &'static str {
+        match self {
+            Layout::SessionPerAgent => "agent",
+            Layout::SessionPerRobot => "robot",
+            Layout::TwoRouters => "routers",
         }
     }
 }
 
-async fn start(hub: &Hub, n: usize, layout: Layout) -> Result<Fleet> {
+/// The second router of [`Layout::TwoRouters`]: a router session that
+/// connects to `hub`'s, listening on a loopback port of its own.
+async fn second_router(hub: &Hub) -> Result<Hub> {
+    let mut args = ZenohArgs::loopback_test(true, vec![hub.endpoint.clone()]);
+    args.mode = Some(Mode::Router);
+    args.cfg = extra_cfg();
+    let session = open_session(&args)
+        .await
+        .context("opening the second router")?;
+    let endpoint = newheel_net::listening_locators(&session)
+        .await
+        .context("the second router's locators")?
+        .into_iter()
+        .find(|l| l.starts_with("tcp/127.0.0.1:"))
+        .context("the second router listens on no loopback tcp locator")?;
+    Ok(Hub { session, endpoint })
+}
+
+async fn start(hubs: &[Hub], n: usize, layout: Layout) -> Result<Fleet> {
+    let hub = &hubs[0];
     let mut set = tokio::task::JoinSet::new();
     for r in 0..n {
         let robot = format!("f{r}");
-        let h = hub.clone();
+        let h = hubs[r % hubs.len()].clone();
         set.spawn(async move {
             let body = client(&h).await?;
             let mut agents = vec![spawn_body_on(body.clone(), &robot)];
             for (k, (x, y)) in MOUNTS.iter().enumerate() {
                 let session = match layout {
-                    Layout::SessionPerRobot => body.clone(),
+                    Layout::SessionPerRobot | Layout::TwoRouters => body.clone(),
                     Layout::SessionPerAgent => client(&h).await?,
                 };
                 agents.push(spawn_wheel_on(
@@ -251,7 +288,11 @@ async fn measure(n: usize, window: Duration, layout: Layout) -> Result<Vec<Figur
         ),
     );
     let hub = Hub::start_with(extra_cfg()).await;
-    let fleet = start(&hub, n, layout).await?;
+    let mut hubs = vec![hub.clone()];
+    if layout == Layout::TwoRouters {
+        hubs.push(second_router(&hub).await?);
+    }
+    let fleet = start(&hubs, n, layout).await?;
     let drive = Command::Drive(DriveCommand {
         vx: 0.2,
         vy: 0.0,
@@ -311,7 +352,7 @@ async fn measure(n: usize, window: Duration, layout: Layout) -> Result<Vec<Figur
     } else {
         0.0
     };
-    let goal = if n == 50 {
+    let goal = if n >= 50 {
         Goal::AtLeast(99.9)
     } else {
         Goal::None
@@ -389,25 +430,31 @@ pub async fn run(size: Size) -> Result<Vec<Figure>> {
             .with_context(|| format!("{ROBOTS_ENV}={v:?}: want robot counts, e.g. 50 or 1,10"))?,
         Err(_) => match size {
             Size::Quick => vec![1, 10],
-            Size::Full => vec![1, 10, 50],
+            Size::Full => vec![1, 10, 50, 100],
         },
     };
     // Only the named layout when the variable is set (for profiling).
     let layouts: Vec<Layout> = match std::env::var(LAYOUT_ENV).as_deref() {
         Ok("agent") => vec![Layout::SessionPerAgent],
         Ok("robot") => vec![Layout::SessionPerRobot],
-        Ok(v) => bail!("{LAYOUT_ENV}={v:?}: want agent or robot"),
-        Err(_) => vec![Layout::SessionPerAgent, Layout::SessionPerRobot],
+        Ok("routers") => vec![Layout::TwoRouters],
+        Ok(v) => bail!("{LAYOUT_ENV}={v:?}: want agent, robot or routers"),
+        Err(_) => vec![
+            Layout::SessionPerAgent,
+            Layout::SessionPerRobot,
+            Layout::TwoRouters,
+        ],
     };
     let child = std::env::var_os(CHILD_ENV).is_some();
     for layout in layouts {
         for &n in &ns {
             // --quick: the shared-session layout only at 10 robots.
-            if size == Size::Quick
-                && layout == Layout::SessionPerRobot
-                && std::env::var(ROBOTS_ENV).is_err()
-                && n != 10
-            {
+            let chosen = std::env::var(ROBOTS_ENV).is_ok();
+            if size == Size::Quick && layout != Layout::SessionPerAgent && !chosen && n != 10 {
+                continue;
+            }
+            // Two routers: at fleet sizes only, unless sizes were chosen.
+            if layout == Layout::TwoRouters && !chosen && size == Size::Full && n < 50 {
                 continue;
             }
             let window = Duration::from_secs(size.pick(3, 10));
@@ -434,13 +481,7 @@ async fn in_child(n: usize, layout: Layout, size: Size) -> Result<Vec<Figure>> {
         .arg("fleet")
         .env(CHILD_ENV, "1")
         .env(ROBOTS_ENV, n.to_string())
-        .env(
-            LAYOUT_ENV,
-            match layout {
-                Layout::SessionPerAgent => "agent",
-                Layout::SessionPerRobot => "robot",
-            },
-        )
+        .env(LAYOUT_ENV, layout.env_name())
         .stdin(std::process::Stdio::null())
         .stderr(std::process::Stdio::inherit())
         .kill_on_drop(true)
