@@ -96,6 +96,13 @@ pub struct DemoArgs {
     /// `RMW_IMPLEMENTATION=rmw_zenoh_cpp` against the same router).
     #[arg(long)]
     pub ros2: bool,
+    /// Also serve the run live to Foxglove (as `newheel viz` does) and
+    /// print the ws:// URL to open.
+    #[arg(long)]
+    pub viz: bool,
+    /// Where the live view listens (loopback only), HOST:PORT.
+    #[arg(long, default_value = "127.0.0.1:8765", value_name = "HOST:PORT", requires = "viz")]
+    pub viz_bind: std::net::SocketAddr,
 }
 
 /// `sim-agent run`.
@@ -308,21 +315,12 @@ fn detection_table(o: &mut String, r: &RunResult) {
 
 fn distributed(
     s: &Scenario,
-    listen: &str,
-    narrate: bool,
-    record: Option<&PathBuf>,
-    ros2: bool,
+    opts: crate::distributed::Options,
 ) -> Result<(RunResult, crate::trace::Trace)> {
     let rt = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()
         .context("starting the async runtime")?;
-    let opts = crate::distributed::Options {
-        listen: listen.to_owned(),
-        narrate,
-        record: record.cloned(),
-        ros2,
-    };
     rt.block_on(async {
         tokio::select! {
             r = crate::distributed::run_distributed(s, &opts) => r,
@@ -401,7 +399,14 @@ fn serve(args: &ServeArgs) -> Result<ExitCode> {
 fn demo(args: &DemoArgs) -> Result<ExitCode> {
     let s = Scenario::load("field-sequence")?;
     eprintln!("newheel demo: {}", s.description);
-    let (result, trace) = distributed(&s, &args.listen, true, args.record.as_ref(), args.ros2)?;
+    let opts = crate::distributed::Options {
+        listen: args.listen.clone(),
+        narrate: true,
+        record: args.record.clone(),
+        ros2: args.ros2,
+        viz: args.viz.then_some(args.viz_bind),
+    };
+    let (result, trace) = distributed(&s, opts)?;
     output(&result, &trace, Some(&args.plot), args.json)
 }
 
@@ -433,13 +438,14 @@ fn run(args: &RunArgs) -> Result<ExitCode> {
         p.failures.extend(args.fail.iter().cloned());
     }
     if !args.fast {
-        let (result, trace) = distributed(
-            &s,
-            &args.listen,
-            !args.json,
-            args.record.as_ref(),
-            args.ros2,
-        )?;
+        let opts = crate::distributed::Options {
+            listen: args.listen.clone(),
+            narrate: !args.json,
+            record: args.record.clone(),
+            ros2: args.ros2,
+            viz: None,
+        };
+        let (result, trace) = distributed(&s, opts)?;
         return output(&result, &trace, args.plot.as_ref(), args.json);
     }
     let tty = std::io::stderr().is_terminal();

@@ -41,6 +41,9 @@ pub struct Options {
     pub record: Option<std::path::PathBuf>,
     /// Give the body agent its ROS 2 face (`body-agent --ros2`).
     pub ros2: bool,
+    /// Serve the run live to Foxglove on this loopback address
+    /// (`newheel viz`'s server), printing the URL.
+    pub viz: Option<std::net::SocketAddr>,
 }
 
 struct Agents {
@@ -92,6 +95,10 @@ pub async fn run_distributed(scenario: &Scenario, opts: &Options) -> Result<(Run
         }
         None => None,
     };
+    let viz = match opts.viz {
+        Some(addr) => Some(start_viz(addr, &hub, stop_rx.clone())?),
+        None => None,
+    };
     let mut agents = Agents {
         stop,
         tasks: Vec::new(),
@@ -120,6 +127,9 @@ pub async fn run_distributed(scenario: &Scenario, opts: &Options) -> Result<(Run
         }
     }
     agents.shut_down().await;
+    if let Some(task) = viz {
+        task.await.context("the live view's task")??;
+    }
     let _ = hub.close().await;
     let (results, trace) = driven?;
     let ids: Vec<String> = model
@@ -132,6 +142,31 @@ pub async fn run_distributed(scenario: &Scenario, opts: &Options) -> Result<(Run
         crate::result::combine(&scenario.name, &ids, results)?,
         trace,
     ))
+}
+
+/// Starts the live view on `hub` (the simulator's router) at `addr`, until
+/// `stop`; prints the URL when it listens.
+fn start_viz(
+    addr: std::net::SocketAddr,
+    hub: &Session,
+    stop: watch::Receiver<bool>,
+) -> Result<tokio::task::JoinHandle<Result<()>>> {
+    if !addr.ip().is_loopback() {
+        bail!("--viz-bind {addr}: the live view binds to loopback only here (use `newheel viz --expose`)");
+    }
+    let cfg = newheel_viz::VizConfig {
+        robots: Vec::new(),
+        host: addr.ip().to_string(),
+        port: addr.port(),
+    };
+    let (session, host) = (hub.clone(), cfg.host.clone());
+    Ok(tokio::spawn(async move {
+        newheel_viz::run(cfg, session, stopped(stop), |port| {
+            eprintln!("live view: ws://{host}:{port} (Foxglove: Open connection → Foxglove WebSocket)");
+        })
+        .await
+        .context("the live view")
+    }))
 }
 
 /// How long the body may take to discover every wheel.

@@ -24,6 +24,7 @@ async fn omni_4_distributed_ends_where_fast_mode_does() {
         record: Some(std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("omni-4-dist.mcap")),
         // The ROS face rides along: it must not change the run.
         ros2: true,
+        viz: None,
     };
     let (dist, trace) = tokio::time::timeout(
         std::time::Duration::from_secs(90),
@@ -93,6 +94,7 @@ async fn a_silent_drive_failure_is_detected_over_zenoh_and_the_robot_still_arriv
         narrate: false,
         record: None,
         ros2: false,
+        viz: None,
     };
     // Past the phase's own 120 s timeout (and start-up): a run whose body
     // never declares arrival still ends by itself and is judged on where
@@ -154,6 +156,7 @@ async fn a_module_is_replaced_over_zenoh_and_the_robot_arrives_on_four_wheels() 
         narrate: false,
         record: None,
         ros2: false,
+        viz: None,
     };
     let (dist, _) = tokio::time::timeout(
         std::time::Duration::from_secs(200),

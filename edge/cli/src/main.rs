@@ -21,6 +21,7 @@
 //!   ([`ReplayArgs`]);
 //! - `acl`: the router configuration with per-robot access control for a
 //!   fleet file ([`AclArgs`], the rules in [`newheel_formats::fleet`]);
+//! - `viz`: the live view in Foxglove ([`VizArgs`], [`newheel_viz::run`]);
 //! - `remote`: what the remote commands share (the `--timeout` flag, the
 //!   per-command runtime and Zenoh session).
 //!
@@ -38,6 +39,7 @@ mod robots;
 mod solve;
 mod status;
 mod urdf;
+mod viz;
 mod wait;
 
 use std::process::ExitCode;
@@ -53,6 +55,7 @@ use robots::RobotsArgs;
 use solve::SolveArgs;
 use status::StatusArgs;
 use urdf::UrdfArgs;
+use viz::VizArgs;
 
 /// newheel: control modular robots built from steerable powered wheels.
 ///
@@ -191,6 +194,16 @@ pub enum Command {
     ///
     /// Example: newheel attach w5 r1 --mount 0.3,0.3,0
     Attach(AttachArgs),
+
+    /// Show robots live in Foxglove: a WebSocket server (the Foxglove
+    /// SDK's, protocol foxglove.sdk.v1) with the recorder's own channels:
+    /// the 3D scene (body, wheels, failed ones in red, velocities, mode),
+    /// transforms and poses, status, setpoints, states, mode changes and
+    /// faults. Robots that join or leave appear and disappear. Runs until
+    /// Ctrl-C.
+    ///
+    /// Example: newheel viz --all   (then open ws://127.0.0.1:8765 in Foxglove)
+    Viz(VizArgs),
 }
 
 /// Runs a parsed command line and returns the process exit code. Errors are
@@ -223,6 +236,7 @@ pub fn run(cli: Cli) -> ExitCode {
         Command::Replay(args) => replay::run(&args),
         Command::Acl(args) => acl::run(&args),
         Command::Attach(args) => attach::run(&args),
+        Command::Viz(args) => viz::run(&args),
     };
     match result {
         Ok(code) => code,

@@ -113,7 +113,8 @@ where
     let flush_every = opts.flush_every;
     let mut writer = tokio::task::spawn_blocking(move || writer_loop(recorder, rx, flush_every));
 
-    let subs = subscribe_all(session, &robot, &tx, &dropped).await?;
+    let (sink_tx, sink_dropped) = (tx.clone(), dropped.clone());
+    let subs = subscribe_events(session, &robot, move |e| push(&sink_tx, &sink_dropped, e)).await?;
     let early = tokio::select! {
         () = shutdown => None,
         r = &mut writer => Some(r),
@@ -162,13 +163,23 @@ fn parse_truth(s: &Sample) -> Option<Event> {
 }
 
 /// Subscribes to everything recorded about `robot`: its status, its wheels'
-/// setpoints and states, and its ground truth.
-async fn subscribe_all(
+/// setpoints and states, and its ground truth. Each sample that decodes
+/// goes to `sink` as an [`Event`], from Zenoh's callback thread: `sink`
+/// must not block (queue with `try_send`, and count what does not fit).
+/// The live recorder and the live view (`newheel viz`) share it, so what
+/// they see is the same.
+///
+/// # Errors
+///
+/// [`NetError`] if a subscriber cannot be declared.
+pub async fn subscribe_events<F>(
     session: &Session,
     robot: &RobotId,
-    tx: &SyncSender<Option<(u64, Event)>>,
-    dropped: &Arc<AtomicU64>,
-) -> Result<Vec<Subscriber<()>>, NetError> {
+    sink: F,
+) -> Result<Vec<Subscriber<()>>, NetError>
+where
+    F: Fn(Event) + Clone + Send + Sync + 'static,
+{
     let feeds: [(String, Parse); 4] = [
         (keys::status(robot), parse_status),
         (keys::wheel_setpoint_all(robot), parse_setpoint),
@@ -177,12 +188,12 @@ async fn subscribe_all(
     ];
     let mut subs = Vec::with_capacity(feeds.len());
     for (key, parse) in feeds {
-        let (tx, d) = (tx.clone(), dropped.clone());
+        let sink = sink.clone();
         let sub = session
             .declare_subscriber(key.clone())
             .callback(move |s| {
                 if let Some(e) = parse(&s) {
-                    push(&tx, &d, e);
+                    sink(e);
                 }
             })
             .await

@@ -46,20 +46,17 @@ mod faults;
 pub mod foxglove;
 pub mod read;
 mod scene;
+pub mod translate;
 
 pub use faults::FaultTracker;
+pub use translate::{Message, Translator, schema_json};
 
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
 use std::io::{Seek, Write};
 use std::path::{Path, PathBuf};
 
-use newheel_schemas::record::{json_schema, schema_names};
-use newheel_schemas::{
-    ModeChange, MotionMode, Odometry, Pose2, RobotId, RobotStatus, WheelId, WheelSetpoint,
-    WheelState, keys,
-};
-use serde::Serialize;
+use newheel_schemas::{Pose2, RobotId, RobotStatus, WheelId, WheelSetpoint, WheelState};
 
 pub use read::{ChannelInfo, Recording};
 
@@ -145,21 +142,20 @@ pub struct RecordStats {
 /// Writes events of one robot to an MCAP file.
 pub struct Recorder<W: Write + Seek> {
     writer: mcap::Writer<W>,
-    robot: RobotId,
+    translator: Translator,
     schemas: HashMap<&'static str, u16>,
     channels: HashMap<String, u16>,
     sequence: u32,
     last_ns: u64,
-    last_mode: Option<MotionMode>,
-    faults: FaultTracker,
-    truth_seen: bool,
     stats: RecordStats,
+    /// Reused between events.
+    messages: Vec<Message>,
 }
 
 impl<W: Write + Seek> std::fmt::Debug for Recorder<W> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Recorder")
-            .field("robot", &self.robot)
+            .field("robot", self.translator.robot())
             .field("stats", &self.stats)
             .finish_non_exhaustive()
     }
@@ -187,21 +183,19 @@ impl<W: Write + Seek> Recorder<W> {
             .create(w)?;
         Ok(Recorder {
             writer,
-            robot,
+            translator: Translator::new(robot),
             schemas: HashMap::new(),
             channels: HashMap::new(),
             sequence: 0,
             last_ns: 0,
-            last_mode: None,
-            faults: FaultTracker::default(),
-            truth_seen: false,
             stats: RecordStats::default(),
+            messages: Vec::new(),
         })
     }
 
     /// The recorded robot.
     pub fn robot(&self) -> &RobotId {
-        &self.robot
+        self.translator.robot()
     }
 
     /// What has been written so far.
@@ -221,9 +215,7 @@ impl<W: Write + Seek> Recorder<W> {
         let schema_id = match self.schemas.get(schema) {
             Some(id) => *id,
             None => {
-                let text = json_schema(schema)
-                    .or_else(|| foxglove::schema(schema))
-                    .unwrap_or_else(|| serde_json::json!({"type": "object"}));
+                let text = schema_json(schema);
                 let id =
                     self.writer
                         .add_schema(schema, "jsonschema", text.to_string().as_bytes())?;
@@ -239,18 +231,8 @@ impl<W: Write + Seek> Recorder<W> {
         Ok(id)
     }
 
-    fn put<T: Serialize>(
-        &mut self,
-        t_ns: u64,
-        topic: &str,
-        schema: &'static str,
-        msg: &T,
-    ) -> Result<(), RecordError> {
-        let data = serde_json::to_vec(msg).map_err(|source| RecordError::Json {
-            schema: schema.to_owned(),
-            source,
-        })?;
-        let channel_id = self.channel(topic, schema)?;
+    fn put(&mut self, t_ns: u64, m: &Message) -> Result<(), RecordError> {
+        let channel_id = self.channel(&m.topic, m.schema)?;
         self.sequence = self.sequence.wrapping_add(1);
         self.writer.write_to_known_channel(
             &mcap::records::MessageHeader {
@@ -259,7 +241,7 @@ impl<W: Write + Seek> Recorder<W> {
                 log_time: self.last_ns,
                 publish_time: t_ns,
             },
-            &data,
+            &m.data,
         )?;
         self.stats.messages += 1;
         Ok(())
@@ -270,92 +252,14 @@ impl<W: Write + Seek> Recorder<W> {
     /// publish time keeps `t_ns`).
     pub fn write(&mut self, t_ns: u64, event: &Event) -> Result<(), RecordError> {
         self.last_ns = self.last_ns.max(t_ns);
-        let robot = self.robot.clone();
-        match event {
-            Event::Setpoint(w, sp) => self.put(
-                t_ns,
-                &keys::wheel_setpoint(&robot, w),
-                schema_names::WHEEL_SETPOINT,
-                sp,
-            ),
-            Event::State(w, st) => self.put(
-                t_ns,
-                &keys::wheel_state(&robot, w),
-                schema_names::WHEEL_STATE,
-                st,
-            ),
-            Event::Truth(pose) => {
-                self.truth_seen = true;
-                self.put(t_ns, &keys::sim_truth(&robot), schema_names::POSE2, pose)?;
-                let tf = scene::transform(t_ns, &robot, pose);
-                self.put(
-                    t_ns,
-                    &keys::viz(&robot, "tf"),
-                    foxglove::FRAME_TRANSFORM,
-                    &tf,
-                )?;
-                let p = scene::pose_in_world(t_ns, pose);
-                self.put(
-                    t_ns,
-                    &keys::viz(&robot, "truth_pose"),
-                    foxglove::POSE_IN_FRAME,
-                    &p,
-                )
-            }
-            Event::Status(st) => self.status(t_ns, &robot, st),
-        }
-    }
-
-    fn status(&mut self, t_ns: u64, robot: &RobotId, st: &RobotStatus) -> Result<(), RecordError> {
-        self.put(t_ns, &keys::status(robot), schema_names::ROBOT_STATUS, st)?;
-        let odom = Odometry {
-            t: st.t,
-            pose: st.pose,
-            twist: st.twist,
-        };
-        self.put(t_ns, &keys::odom(robot), schema_names::ODOMETRY, &odom)?;
-        if self.last_mode != Some(st.mode) {
-            let change = ModeChange {
-                t: st.t,
-                from: self.last_mode,
-                to: st.mode,
-                dof: st.dof,
-                requested: st.requested_mode,
-            };
-            self.last_mode = Some(st.mode);
-            self.put(
-                t_ns,
-                &keys::mode_events(robot),
-                schema_names::MODE_CHANGE,
-                &change,
-            )?;
-        }
-        for f in self.faults.update(st) {
-            self.put(t_ns, &keys::fault_events(robot), schema_names::FAULT, &f)?;
-        }
-        let p = scene::pose_in_world(t_ns, &st.pose);
-        self.put(
-            t_ns,
-            &keys::viz(robot, "odom_pose"),
-            foxglove::POSE_IN_FRAME,
-            &p,
-        )?;
-        if !self.truth_seen {
-            let tf = scene::transform(t_ns, robot, &st.pose);
-            self.put(
-                t_ns,
-                &keys::viz(robot, "tf"),
-                foxglove::FRAME_TRANSFORM,
-                &tf,
-            )?;
-        }
-        let scene = scene::update(t_ns, st);
-        self.put(
-            t_ns,
-            &keys::viz(robot, "scene"),
-            foxglove::SCENE_UPDATE,
-            &scene,
-        )
+        let mut messages = std::mem::take(&mut self.messages);
+        messages.clear();
+        let result = self
+            .translator
+            .messages(t_ns, event, &mut messages)
+            .and_then(|()| messages.iter().try_for_each(|m| self.put(t_ns, m)));
+        self.messages = messages;
+        result
     }
 
     /// Closes the current chunk and writes it out, so that everything
