@@ -101,7 +101,12 @@ pub struct DemoArgs {
     #[arg(long)]
     pub viz: bool,
     /// Where the live view listens (loopback only), HOST:PORT.
-    #[arg(long, default_value = "127.0.0.1:8765", value_name = "HOST:PORT", requires = "viz")]
+    #[arg(
+        long,
+        default_value = "127.0.0.1:8765",
+        value_name = "HOST:PORT",
+        requires = "viz"
+    )]
     pub viz_bind: std::net::SocketAddr,
 }
 

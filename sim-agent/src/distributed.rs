@@ -71,13 +71,7 @@ pub async fn run_distributed(scenario: &Scenario, opts: &Options) -> Result<(Run
         robots: vec![Robot::from_model(&model, start)],
         t: 0.0,
     }));
-    // The simulator's router: everyone connects here.
-    let mut hub_args = ZenohArgs::loopback_test(false, vec![]);
-    hub_args.mode = Some(Mode::Router);
-    hub_args.listen = vec![opts.listen.clone()];
-    let (hub, endpoint) = open_listening(&hub_args)
-        .await
-        .with_context(|| format!("listening on {}", opts.listen))?;
+    let (hub, endpoint) = open_hub(&opts.listen).await?;
     if opts.narrate {
         eprintln!(
             "simulator listening on {endpoint} (try: newheel status {robot_id} -e {endpoint})"
@@ -144,6 +138,16 @@ pub async fn run_distributed(scenario: &Scenario, opts: &Options) -> Result<(Run
     ))
 }
 
+/// The simulator's router, listening on `listen`: everyone connects here.
+async fn open_hub(listen: &str) -> Result<(Session, String)> {
+    let mut hub_args = ZenohArgs::loopback_test(false, vec![]);
+    hub_args.mode = Some(Mode::Router);
+    hub_args.listen = vec![listen.to_owned()];
+    open_listening(&hub_args)
+        .await
+        .with_context(|| format!("listening on {listen}"))
+}
+
 /// Starts the live view on `hub` (the simulator's router) at `addr`, until
 /// `stop`; prints the URL when it listens.
 fn start_viz(
@@ -152,7 +156,9 @@ fn start_viz(
     stop: watch::Receiver<bool>,
 ) -> Result<tokio::task::JoinHandle<Result<()>>> {
     if !addr.ip().is_loopback() {
-        bail!("--viz-bind {addr}: the live view binds to loopback only here (use `newheel viz --expose`)");
+        bail!(
+            "--viz-bind {addr}: the live view binds to loopback only here (use `newheel viz --expose`)"
+        );
     }
     let cfg = newheel_viz::VizConfig {
         robots: Vec::new(),
@@ -162,7 +168,9 @@ fn start_viz(
     let (session, host) = (hub.clone(), cfg.host.clone());
     Ok(tokio::spawn(async move {
         newheel_viz::run(cfg, session, stopped(stop), |port| {
-            eprintln!("live view: ws://{host}:{port} (Foxglove: Open connection → Foxglove WebSocket)");
+            eprintln!(
+                "live view: ws://{host}:{port} (Foxglove: Open connection → Foxglove WebSocket)"
+            );
         })
         .await
         .context("the live view")

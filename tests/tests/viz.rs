@@ -24,7 +24,12 @@ async fn robot(hub: &Hub, id: &str) -> (Agent, Vec<Agent>) {
     let body = spawn_body_on(hub.peer().await, id);
     let mut wheels = Vec::new();
     for (k, m) in TRIANGLE.iter().enumerate() {
-        wheels.push(spawn_wheel_on(hub.peer().await, &format!("w{}", k + 1), id, *m));
+        wheels.push(spawn_wheel_on(
+            hub.peer().await,
+            &format!("w{}", k + 1),
+            id,
+            *m,
+        ));
     }
     (body, wheels)
 }
@@ -41,7 +46,9 @@ fn viz(hub: &Hub) -> (ChildGuard, String) {
     let stdout = child.stdout.take().expect("its stdout");
     let guard = ChildGuard(child);
     let mut line = String::new();
-    BufReader::new(stdout).read_line(&mut line).expect("its first line");
+    BufReader::new(stdout)
+        .read_line(&mut line)
+        .expect("its first line");
     let url = line
         .split_whitespace()
         .find(|w| w.starts_with("ws://127.0.0.1:"))
@@ -50,9 +57,8 @@ fn viz(hub: &Hub) -> (ChildGuard, String) {
     (guard, url)
 }
 
-type Client = tokio_tungstenite::WebSocketStream<
-    tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>,
->;
+type Client =
+    tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
 
 /// The next message, within [`STEP`].
 async fn next(ws: &mut Client, what: &str) -> Ws {
@@ -126,7 +132,11 @@ async fn the_live_view_serves_both_robots_and_drops_the_one_that_leaves() {
             let entities = update["entities"].as_array().unwrap();
             let robot = if sub == 1 { "vz1" } else { "vz2" };
             assert!(!entities.is_empty(), "{update}");
-            assert_eq!(entities[0]["frame_id"], format!("{robot}/base_link"), "{update}");
+            assert_eq!(
+                entities[0]["frame_id"],
+                format!("{robot}/base_link"),
+                "{update}"
+            );
             seen.insert(sub);
         }
     }

@@ -147,14 +147,20 @@ where
         })?;
     listening(server.port());
     let (ptx, mut presence) = mpsc::channel::<Presence>(256);
-    let _tokens = watch_tokens(&session, keys::all_bodies(), ptx, "live view", |key, alive| {
-        let (robot, instance) = keys::parse_body_alive(key)?;
-        Some(Presence {
-            robot,
-            instance,
-            alive,
-        })
-    })
+    let _tokens = watch_tokens(
+        &session,
+        keys::all_bodies(),
+        ptx,
+        "live view",
+        |key, alive| {
+            let (robot, instance) = keys::parse_body_alive(key)?;
+            Some(Presence {
+                robot,
+                instance,
+                alive,
+            })
+        },
+    )
     .await?;
     let (etx, mut events) = mpsc::channel(QUEUE);
     let mut view = View {

@@ -142,7 +142,12 @@ impl Translator {
             put(out, keys::viz(robot, "tf"), foxglove::FRAME_TRANSFORM, &tf)?;
         }
         let scene = scene::update(t_ns, st);
-        put(out, keys::viz(robot, "scene"), foxglove::SCENE_UPDATE, &scene)
+        put(
+            out,
+            keys::viz(robot, "scene"),
+            foxglove::SCENE_UPDATE,
+            &scene,
+        )
     }
 }
 
