@@ -1,6 +1,8 @@
 //! MCAP recordings: [`Recorder`] writes typed [`Event`]s, and [`read`]
 //! reads a recording back (whole, or as far as a cut-off file goes) and
-//! rebuilds a [`crate::trace::Trace`] from it.
+//! rebuilds a [`crate::trace::Trace`] from it. What each event becomes on
+//! which channel is [`Translator`]'s, which the live view (`newheel viz`)
+//! shares, so a recording and the live view carry the same channels.
 //!
 //! The recorder is pure and synchronous: it takes the log time of each
 //! event (ns; sim time in the fast simulator, wall-clock time when
