@@ -45,6 +45,11 @@ pub struct Lockstep {
     /// One wheel core per module, in the plant's order.
     pub wheels: Vec<WheelCore>,
     out: Vec<BodyAction>,
+    /// Emptied action buffers kept for reuse: routing is re-entrant (a
+    /// body's setpoint makes its wheel act), and a buffer each time would
+    /// be an allocation per message.
+    spare_body: Vec<Vec<BodyAction>>,
+    spare_wheel: Vec<Vec<WheelAction>>,
 }
 
 impl Lockstep {
@@ -54,6 +59,8 @@ impl Lockstep {
             body,
             wheels,
             out: Vec::new(),
+            spare_body: Vec::new(),
+            spare_wheel: Vec::new(),
         }
     }
 
@@ -64,9 +71,10 @@ impl Lockstep {
 
     /// Hands `ev` to wheel `k` at `t` and routes what follows.
     pub fn wheel_event(&mut self, plant: &mut dyn Plant, t: f64, k: usize, ev: WheelEvent) {
-        let mut acts = Vec::new();
+        let mut acts = self.spare_wheel.pop().unwrap_or_default();
         self.wheels[k].handle(t, ev, &mut acts);
-        self.route_wheel(plant, t, k, acts);
+        self.route_wheel(plant, t, k, &mut acts);
+        self.spare_wheel.push(acts);
     }
 
     /// Hands `ev` to the body at `t` and routes what follows.
@@ -97,9 +105,15 @@ impl Lockstep {
         self.wheel_event(plant, t, k, WheelEvent::Coupling(c));
     }
 
-    fn route_wheel(&mut self, plant: &mut dyn Plant, t: f64, k: usize, acts: Vec<WheelAction>) {
+    fn route_wheel(
+        &mut self,
+        plant: &mut dyn Plant,
+        t: f64,
+        k: usize,
+        acts: &mut Vec<WheelAction>,
+    ) {
         let mut joined = false;
-        for a in acts {
+        for a in acts.drain(..) {
             match a {
                 WheelAction::Actuate(cmd) => plant.actuate(k, cmd, t),
                 WheelAction::PublishState { state, .. } => {
@@ -136,9 +150,12 @@ impl Lockstep {
 
     fn route_body(&mut self, plant: &mut dyn Plant, t: f64) {
         while !self.out.is_empty() {
-            for a in std::mem::take(&mut self.out) {
+            let spare = self.spare_body.pop().unwrap_or_default();
+            let mut batch = std::mem::replace(&mut self.out, spare);
+            for a in batch.drain(..) {
                 self.perform(plant, t, a);
             }
+            self.spare_body.push(batch);
         }
     }
 

@@ -29,14 +29,18 @@
 //! and cornering stiffness are the secants of its thrust and lateral
 //! curves, and a locked wheel's drag is the soil's sliding shear and
 //! bulldozing.
-//! 4. **Contacts**, solved as velocity constraints with accumulated,
-//!    clamped impulses (sequential impulses, as rigid-body engines do):
-//!    - a rolling wheel's contact point must move at its rim speed along the
-//!      wheel (rigid), and sideways it is a soft constraint: the lateral
-//!      force grows with the slip angle at the tyre's cornering stiffness
-//!      (solved implicitly, stable at any step); the combined force is
-//!      capped at μ·N (friction circle) and its drive part at the motor's
-//!      force limit;
+//! 4. **Contacts**, solved as velocity constraints on the body's three
+//!    degrees of freedom, with impulses clamped to their limits
+//!    (`physics/solve.rs`):
+//!    - a rolling wheel's contact is soft both ways: along the wheel the
+//!      servo and tyre in series pull it towards the speed they drive at,
+//!      and sideways the lateral force grows with the slip angle at the
+//!      tyre's cornering stiffness (both implicit, stable at any step); the
+//!      combined force is capped at μ·N (friction circle) and its drive
+//!      part at the motor's force limit. While every wheel rolls within its
+//!      limits, the constraints are linear and one 3×3 solve gives the
+//!      impulses exactly; otherwise sequential impulses (projected
+//!      Gauss–Seidel, as rigid-body engines do) clamp them;
 //!    - a locked wheel's contact point must not move; its friction is
 //!      anisotropic Coulomb, capped at `drag_long·N` along the wheel and
 //!      `drag_lat·N` across it (the paper's Fig. 10), so it sticks until
@@ -58,7 +62,8 @@ pub const STEER_TAU: f64 = 0.03;
 pub const DRIVE_TAU: f64 = 0.05;
 /// Motor torque constant used to report current, N·m/A.
 pub const TORQUE_CONSTANT: f64 = 0.1;
-/// Contact solver iterations per step.
+/// Sequential-impulse sweeps per step, when the direct solve cannot serve
+/// (a locked wheel, or a limit reached).
 pub const ITERATIONS: usize = 6;
 // The tyre's cornering stiffness and slip damping are the ground's
 // (`TerrainParams::cornering_stiffness` and `slip_damping`, defaults 10
@@ -161,6 +166,9 @@ pub struct Module {
     /// The soil contact's table it last used (kept, not looked up each
     /// step).
     soil: Option<std::sync::Arc<crate::terramech::table::SoilTable>>,
+    /// Its load located on the soil tables' load axis (kept while the
+    /// load holds).
+    soil_load: Option<crate::terramech::table::LoadAt>,
     seq: u64,
     impulse: Vector2<f64>,
 }
@@ -188,6 +196,7 @@ impl Module {
             gyro,
             sinkage: 0.0,
             soil: None,
+            soil_load: None,
             seq: 0,
             impulse: Vector2::zeros(),
         }
@@ -382,6 +391,7 @@ impl Robot {
 
 pub mod gyro;
 mod soil_contact;
+mod solve;
 mod step;
 
 pub use gyro::{Gyro, GyroModel};

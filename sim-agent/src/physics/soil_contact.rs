@@ -23,6 +23,7 @@ pub(super) fn ground(m: &mut Module, soil: Soil, g: f64, vl: f64, vt: f64) -> Te
     };
     if m.soil.as_ref().is_none_or(|t| t.key() != key) {
         m.soil = Some(SoilTable::get(key));
+        m.soil_load = None;
     }
     let Some(table) = m.soil.as_ref() else {
         return TerrainParams::default();
@@ -35,11 +36,19 @@ pub(super) fn ground(m: &mut Module, soil: Soil, g: f64, vl: f64, vt: f64) -> Te
     } else {
         0.0
     };
-    let (params, z) = table.ground(m.load, rim, vl, vt, SLIP_SPEED_FLOOR);
+    let load = match m.soil_load {
+        Some(l) if l.load() == m.load => l,
+        _ => {
+            let l = table.locate(m.load);
+            m.soil_load = Some(l);
+            l
+        }
+    };
+    let (params, z) = table.ground_at(load, rim, vl, vt, SLIP_SPEED_FLOOR);
     m.sinkage = if m.drives() || m.limits.passive {
         z
     } else {
-        table.locked(m.load)[2]
+        load.locked_sinkage()
     };
     params
 }

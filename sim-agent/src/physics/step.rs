@@ -1,24 +1,28 @@
 //! One physics step ([`step`]): actuators, loads, external forces, contact
 //! impulses and integration, in the order the [module doc](super) gives.
-//! This is the simulator's hot loop: the contact solver's inner loop has no
-//! allocation, division or square root unless it clamps.
+//! This is the simulator's hot loop: it allocates nothing for robots of up
+//! to eight modules, and the contact solver ([`super::solve`]) has no
+//! division or square root in its inner loops unless it clamps.
 
-use nalgebra::{Matrix2, Vector2};
+use nalgebra::Vector2;
 use newheel_core::geom::{unit, wrap_angle};
+use smallvec::SmallVec;
 
-use super::{
-    ITERATIONS, Module, ROTOR_MASS_KG, Robot, SERVO_SPEED_BAND_MPS, SLIP_SPEED_FLOOR, STEER_TAU,
-};
+use super::solve::{Contact, Motion, solve_contacts};
+use super::{Module, ROTOR_MASS_KG, Robot, SERVO_SPEED_BAND_MPS, SLIP_SPEED_FLOOR, STEER_TAU};
 use crate::terrain::{Ground, Terrain};
+
+/// Per-module values of one step, kept on the stack for robots of up to
+/// eight modules (the step allocates nothing then).
+type Supports<T> = SmallVec<[T; 8]>;
 
 /// Minimum-norm static loads of supports at `pos` for weight `w` at `cog`
 /// (negative supports dropped and re-solved).
-fn loads(pos: &[Vector2<f64>], cog: Vector2<f64>, w: f64, out: &mut Vec<f64>) {
+fn loads(pos: &[Vector2<f64>], cog: Vector2<f64>, w: f64) -> Supports<f64> {
     use nalgebra::{Matrix3, Vector3};
     let n = pos.len();
-    out.clear();
-    out.resize(n, 0.0);
-    let mut active = vec![true; n];
+    let mut out: Supports<f64> = smallvec::smallvec![0.0; n];
+    let mut active: Supports<bool> = smallvec::smallvec![true; n];
     for _ in 0..n.max(1) {
         let mut aat = Matrix3::zeros();
         for (p, _) in pos.iter().zip(&active).filter(|(_, a)| **a) {
@@ -50,70 +54,7 @@ fn loads(pos: &[Vector2<f64>], cog: Vector2<f64>, w: f64, out: &mut Vec<f64>) {
     for l in out.iter_mut() {
         *l = l.max(0.0);
     }
-}
-
-/// Per-step constants of one contact, precomputed so the solver's inner
-/// loop has no division and no square root unless it clamps.
-struct Contact {
-    k: usize,
-    r: Vector2<f64>,
-    along: Vector2<f64>,
-    across: Vector2<f64>,
-    /// Rolling wheel (soft constraints, friction circle) or locked one
-    /// (rigid, anisotropic Coulomb ellipse).
-    drives: bool,
-    /// Locked wheel: inverse effective-mass matrix.
-    kinv: Matrix2<f64>,
-    /// Rolling wheel: the servo's and tyre's implicit terms (`a`, `b` of
-    /// v_rim⁺ = (a + c·v) / b), the tyre's slip damping `c`, N per m/s,
-    /// the contact speed the pair drives towards, m/s, and its
-    /// longitudinal compliance and 1 / (kl + γl).
-    servo_a: f64,
-    servo_b: f64,
-    tyre_c: f64,
-    v_target: f64,
-    gamma_l: f64,
-    inv_l: f64,
-    /// Rolling wheel: lateral compliance and 1 / (kt + γ).
-    gamma: f64,
-    inv_t: f64,
-    /// Rolling wheel: drive impulse limit, and the friction circle's
-    /// radius and its square, N·s.
-    fmax: f64,
-    cap: f64,
-    cap2: f64,
-    /// Locked wheel: inverse semi-axes of the friction ellipse, 1/(N·s).
-    inv_al: f64,
-    inv_at: f64,
-}
-
-/// The body's state during a step: the rotation of its heading, and the
-/// velocity of its centre of mass (world, m/s) and its yaw rate (rad/s).
-struct Motion {
-    theta: f64,
-    st: f64,
-    ct: f64,
-    v: Vector2<f64>,
-    w: f64,
-    inv_mass: f64,
-    inv_inertia: f64,
-}
-
-impl Motion {
-    fn rot(&self, v: Vector2<f64>) -> Vector2<f64> {
-        Vector2::new(self.ct * v.x - self.st * v.y, self.st * v.x + self.ct * v.y)
-    }
-
-    /// Velocity of a point at `r` from the centre of mass (world).
-    fn at(&self, r: Vector2<f64>) -> Vector2<f64> {
-        self.v + Vector2::new(-self.w * r.y, self.w * r.x)
-    }
-
-    /// Applies impulse `p` (N·s, world) at `r` from the centre of mass.
-    fn push(&mut self, r: Vector2<f64>, p: Vector2<f64>) {
-        self.v += p * self.inv_mass;
-        self.w += (r.x * p.y - r.y * p.x) * self.inv_inertia;
-    }
+    out
 }
 
 /// Advances `robot` on `terrain` by `dt` s.
@@ -133,6 +74,8 @@ pub fn step(robot: &mut Robot, terrain: &Terrain, dt: f64) {
         ct,
         v: Vector2::zeros(),
         w: robot.omega,
+        mass,
+        inertia,
         inv_mass: 1.0 / mass,
         inv_inertia: 1.0 / inertia,
     };
@@ -143,14 +86,18 @@ pub fn step(robot: &mut Robot, terrain: &Terrain, dt: f64) {
     // 2. Loads: gravity in the body frame; the slope's pull at the centre of
     // mass height moves the load towards the downhill wheels.
     let gravity = terrain.gravity();
-    let g_normal = gravity * terrain.slope.cos();
-    let g_plane_world = unit(terrain.downhill) * (gravity * terrain.slope.sin());
+    let (g_normal, g_plane_world) = if terrain.slope == 0.0 {
+        (gravity, Vector2::zeros())
+    } else {
+        let (s, c) = terrain.slope.sin_cos();
+        (gravity * c, unit(terrain.downhill) * (gravity * s))
+    };
     let g_plane_body = Vector2::new(
         ct * g_plane_world.x + st * g_plane_world.y,
         -st * g_plane_world.x + ct * g_plane_world.y,
     );
     let eff_cog = cog + g_plane_body * (robot.cog_height / g_normal.max(1e-6));
-    let idx: Vec<usize> = (0..robot.modules.len())
+    let idx: Supports<usize> = (0..robot.modules.len())
         .filter(|&k| robot.modules[k].attached)
         .collect();
     let ld = support_loads(robot, &idx, terrain, eff_cog, mass * g_normal);
@@ -159,14 +106,14 @@ pub fn step(robot: &mut Robot, terrain: &Terrain, dt: f64) {
     body.v = robot.velocity + Vector2::new(-robot.omega * r_cog.y, robot.omega * r_cog.x);
     // 3. External forces: slope pull, then rolling resistance per wheel.
     body.v += g_plane_world * dt;
-    let mut contacts: Vec<Contact> = Vec::with_capacity(idx.len());
+    let mut contacts: Supports<Contact> = SmallVec::new();
     for (j, &k) in idx.iter().enumerate() {
         robot.modules[k].load = ld[j];
         if let Some(c) = contact(robot, k, cog, terrain, &mut body, dt) {
             contacts.push(c);
         }
     }
-    // 4. Contact constraints, sequential impulses.
+    // 4. Contact constraints: one direct solve, or sequential impulses.
     solve_contacts(&mut robot.modules, &contacts, &mut body);
     for c in &contacts {
         let m = &mut robot.modules[c.k];
@@ -224,32 +171,26 @@ fn support_loads(
     terrain: &Terrain,
     eff_cog: Vector2<f64>,
     weight: f64,
-) -> Vec<f64> {
-    let pos: Vec<Vector2<f64>> = idx
+) -> Supports<f64> {
+    let level = terrain.slope == 0.0;
+    if let (Some(cached), true) = (&robot.level_loads, level)
+        && cached.len() == idx.len()
+    {
+        return SmallVec::from_slice(cached);
+    }
+    let pos: Supports<Vector2<f64>> = idx
         .iter()
         .map(|&k| Vector2::new(robot.modules[k].mount.x, robot.modules[k].mount.y))
         .collect();
-    match (&robot.level_loads, terrain.slope == 0.0) {
-        (Some(cached), true) if cached.len() == pos.len() => cached.clone(),
-        _ => {
-            let all: Vec<Vector2<f64>> = robot
-                .modules
-                .iter()
-                .filter(|m| m.attached)
-                .map(|m| Vector2::new(m.mount.x, m.mount.y))
-                .collect();
-            let hull = newheel_core::stability::convex_hull(&all);
-            if newheel_core::stability::signed_margin(&hull, eff_cog) < 1e-6 {
-                robot.tipped = true;
-            }
-            let mut ld = Vec::new();
-            loads(&pos, eff_cog, weight, &mut ld);
-            if terrain.slope == 0.0 {
-                robot.level_loads = Some(ld.clone());
-            }
-            ld
-        }
+    let hull = newheel_core::stability::convex_hull(&pos);
+    if newheel_core::stability::signed_margin(&hull, eff_cog) < 1e-6 {
+        robot.tipped = true;
     }
+    let ld = loads(&pos, eff_cog, weight);
+    if level {
+        robot.level_loads = Some(ld.to_vec());
+    }
+    ld
 }
 
 /// Applies module `k`'s rolling resistance to `body` and returns its
@@ -286,22 +227,17 @@ fn contact(
     if m.limits.passive {
         return None;
     }
-    let rp = Vector2::new(-r.y, r.x);
-    let kmat = Matrix2::identity() * body.inv_mass + rp * rp.transpose() * body.inv_inertia;
     let drives = m.drives();
-    // Effective masses along and across, and the compliances: lateral
-    // γ = 1 / (c·dt), c the damping the cornering stiffness gives at this
-    // speed; longitudinal from the slip damping.
-    let kl = along.dot(&(kmat * along));
-    let kt = across.dot(&(kmat * across));
+    // The soft constraints' stiffnesses: lateral, the damping c the
+    // cornering stiffness gives at this speed (γ = 1 / (c·dt));
+    // longitudinal, the servo and tyre in series.
     let damping = ground.cornering_stiffness * m.load / vc.norm().max(SLIP_SPEED_FLOOR);
-    let gamma = 1.0 / (damping * dt).max(1e-12);
     let Servo {
         a: servo_a,
         b: servo_b,
         tyre_c,
         v_target,
-        gamma_l,
+        stiff_l,
     } = servo(m, ground.slip_damping, dt);
     let cap = ground.mu * m.load * dt;
     Some(Contact {
@@ -314,20 +250,13 @@ fn contact(
         servo_b,
         tyre_c,
         v_target,
-        kinv: if drives {
-            Matrix2::zeros()
-        } else {
-            kmat.try_inverse().unwrap_or_else(Matrix2::zeros)
-        },
-        gamma_l,
-        inv_l: 1.0 / (kl + gamma_l),
-        gamma,
-        inv_t: 1.0 / (kt + gamma),
+        stiff_l,
+        stiff_t: (damping * dt).max(1e-12),
         fmax: m.limits.max_drive_force * dt,
         cap,
         cap2: cap * cap,
-        inv_al: 1.0 / (ground.drag_long * m.load * dt).max(1e-12),
-        inv_at: 1.0 / (ground.drag_lat * m.load * dt).max(1e-12),
+        drag_l: (ground.drag_long * m.load * dt).max(1e-12),
+        drag_t: (ground.drag_lat * m.load * dt).max(1e-12),
     })
 }
 
@@ -348,66 +277,6 @@ fn ground_under(
         }
         Ground::Soil(soil) => super::soil_contact::ground(m, soil, terrain.gravity(), vl, vt),
     }
-}
-
-/// Sequential impulses over `contacts`, [`ITERATIONS`] sweeps, each
-/// accumulated impulse clamped to its friction limit.
-fn solve_contacts(modules: &mut [Module], contacts: &[Contact], body: &mut Motion) {
-    for _ in 0..ITERATIONS {
-        for c in contacts {
-            let m = &mut modules[c.k];
-            let vc = body.at(c.r);
-            let old = m.impulse;
-            let acc = if c.drives {
-                // Along and across: soft, the tyre's slip stiffnesses.
-                let dl = (c.v_target - vc.dot(&c.along) - c.gamma_l * old.x) * c.inv_l;
-                let dlat = -(vc.dot(&c.across) + c.gamma * old.y) * c.inv_t;
-                let mut acc = old + Vector2::new(dl, dlat);
-                acc.x = acc.x.clamp(-c.fmax, c.fmax);
-                let n2 = acc.norm_squared();
-                if n2 > c.cap2 {
-                    acc *= c.cap / n2.sqrt();
-                }
-                acc
-            } else {
-                locked_impulse(c, old, vc)
-            };
-            m.impulse = acc;
-            let d = acc - old;
-            body.push(c.r, c.along * d.x + c.across * d.y);
-        }
-    }
-}
-
-/// Below this sliding speed, m/s, a locked wheel whose sticking impulse
-/// leaves its friction ellipse is scaled back onto it along that impulse;
-/// above it the slide's own direction sets the force.
-const SLIDE_DIRECTION_MIN_MPS: f64 = 1e-3;
-
-/// A locked wheel's accumulated impulse (along, across), N·s: the impulse
-/// that stops its contact point if that lies inside the friction ellipse
-/// (it sticks); otherwise it slides, and the force is the point of the
-/// ellipse that dissipates the most for the sliding velocity `vc` (the
-/// maximum-dissipation principle: the force's direction is normal to the
-/// ellipse where `−v` points, `P = −(A_l² v_l, A_t² v_t) / ‖(A_l v_l, A_t v_t)‖`).
-/// Scaling the sticking impulse back instead would aim the friction
-/// through the body's effective-mass coupling, not against the slide: a
-/// wheel dragged straight along its tread then pulled sideways with
-/// 40 % of its drag (dead-drag-3, issue 17).
-fn locked_impulse(c: &Contact, old: Vector2<f64>, vc: Vector2<f64>) -> Vector2<f64> {
-    let p_world = c.kinv * (-vc);
-    let acc = old + Vector2::new(p_world.dot(&c.along), p_world.dot(&c.across));
-    let e = (acc.x * c.inv_al).powi(2) + (acc.y * c.inv_at).powi(2);
-    if e <= 1.0 {
-        return acc;
-    }
-    let (vl, vt) = (vc.dot(&c.along), vc.dot(&c.across));
-    let (al, at) = (1.0 / c.inv_al, 1.0 / c.inv_at);
-    let den = ((al * vl).powi(2) + (at * vt).powi(2)).sqrt();
-    if vc.norm() < SLIDE_DIRECTION_MIN_MPS || den < 1e-15 {
-        return acc / e.sqrt();
-    }
-    -Vector2::new(al * al * vl, at * at * vt) / den
 }
 
 /// The rim speed after the step and the motor's force, N.
@@ -463,7 +332,7 @@ struct Servo {
     b: f64,
     tyre_c: f64,
     v_target: f64,
-    gamma_l: f64,
+    stiff_l: f64,
 }
 
 fn servo(m: &Module, slip_damping: f64, dt: f64) -> Servo {
@@ -491,6 +360,6 @@ fn servo(m: &Module, slip_damping: f64, dt: f64) -> Servo {
         b: servo_b,
         tyre_c,
         v_target,
-        gamma_l: 1.0 / (c_eff * dt).max(1e-12),
+        stiff_l: (c_eff * dt).max(1e-12),
     }
 }

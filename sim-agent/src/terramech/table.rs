@@ -48,17 +48,23 @@ pub struct TableKey {
     pub gravity: f64,
 }
 
+/// What the table holds per load and slip, read together (one node is
+/// half a cache line): sinkage, m, and per newton of load the thrust, the
+/// compaction resistance and the lateral force sliding sideways (sin β =
+/// 1, the friction circle's share each step reads).
+type Node = [f64; 4];
+const SINKAGE: usize = 0;
+const THRUST: usize = 1;
+const RESISTANCE: usize = 2;
+const LATERAL_SAT: usize = 3;
+
 /// The tabulated contact of one wheel on one soil; per load and slip the
 /// values are ratios to the load (sinkage in m).
 #[derive(Debug)]
 pub struct SoilTable {
     key: TableKey,
-    /// Sinkage, m, [load][slip].
-    sinkage: Vec<f64>,
-    /// Thrust / load, [load][slip].
-    thrust: Vec<f64>,
-    /// Compaction resistance / load, [load][slip].
-    resistance: Vec<f64>,
+    /// [load][slip].
+    nodes: Vec<Node>,
     /// Lateral force / load, [load][slip][sin β].
     lateral: Vec<f64>,
     /// Locked wheel: drag along / load, across / load, sinkage m, [load].
@@ -83,7 +89,9 @@ fn slip_at(i: usize) -> f64 {
 /// Index and weight of `x` on a uniform axis of `n` nodes over [lo, hi].
 fn uniform(x: f64, lo: f64, hi: f64, n: usize) -> (usize, f64) {
     let f = ((x - lo) / (hi - lo)).clamp(0.0, 1.0) * (n - 1) as f64;
-    let i = (f.floor() as usize).min(n - 2);
+    // `f` is not negative, so the cast is its floor (and cheaper: without
+    // SSE4.1, `floor` is a library call); NaN casts to 0.
+    let i = (f as usize).min(n - 2);
     (i, f - i as f64)
 }
 
@@ -95,6 +103,44 @@ fn on_sin_beta(x: f64) -> (usize, f64) {
         .clamp(1, SIN_BETA.len() - 1)
         - 1;
     (i, (x - SIN_BETA[i]) / (SIN_BETA[i + 1] - SIN_BETA[i]))
+}
+
+/// A load located on one table's load axis, with what that table says at
+/// the load alone: worth keeping while the load holds (on level ground it
+/// changes only when a module comes or goes). From
+/// [`SoilTable::locate`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LoadAt {
+    load: f64,
+    i: usize,
+    u: f64,
+    /// Thrust per load at zero slip and at full slip.
+    h0: f64,
+    h_sat: f64,
+    /// Locked wheel: drag along and across per load, sinkage m.
+    locked: [f64; 3],
+}
+
+impl LoadAt {
+    /// The load it locates, N.
+    pub fn load(&self) -> f64 {
+        self.load
+    }
+
+    /// A locked wheel's sinkage under this load, m.
+    pub fn locked_sinkage(&self) -> f64 {
+        self.locked[2]
+    }
+}
+
+/// Load cell and weight of `load`, N, on the logarithmic load axis.
+fn load_axis(load: f64) -> (usize, f64) {
+    uniform(
+        load.max(LOAD_MIN_N).ln(),
+        LOAD_MIN_N.ln(),
+        LOAD_MAX_N.ln(),
+        LOADS,
+    )
 }
 
 /// Where one load and slip fall on the table's axes: load cell `i` and
@@ -119,15 +165,17 @@ fn lerp(a: f64, b: f64, t: f64) -> f64 {
     a + (b - a) * t
 }
 
+fn lerp_node(a: Node, b: Node, t: f64) -> Node {
+    std::array::from_fn(|j| lerp(a[j], b[j], t))
+}
+
 impl SoilTable {
     /// Builds the table (about 0.1 s).
     pub fn build(key: TableKey) -> Self {
         let soil = key.soil.params();
         let mut t = SoilTable {
             key,
-            sinkage: Vec::with_capacity(LOADS * SLIPS),
-            thrust: Vec::with_capacity(LOADS * SLIPS),
-            resistance: Vec::with_capacity(LOADS * SLIPS),
+            nodes: Vec::with_capacity(LOADS * SLIPS),
             lateral: Vec::with_capacity(LOADS * SLIPS * SIN_BETA.len()),
             locked: Vec::with_capacity(LOADS),
         };
@@ -136,13 +184,13 @@ impl SoilTable {
             for k in 0..SLIPS {
                 let s = slip_at(k);
                 let d = drive(&soil, key.wheel, w, s);
-                t.sinkage.push(d.sinkage_m);
-                t.thrust.push(d.thrust_n / w);
-                t.resistance.push(d.resistance_n / w);
                 for sb in SIN_BETA {
                     t.lateral
                         .push(lateral(&soil, key.wheel, &d, s, sb, key.gravity) / w);
                 }
+                let sat = t.lateral.last().copied().unwrap_or(0.0);
+                t.nodes
+                    .push([d.sinkage_m, d.thrust_n / w, d.resistance_n / w, sat]);
             }
             let l = locked(&soil, key.wheel, w, key.gravity);
             t.locked.push([l.along_n / w, l.across_n / w, l.sinkage_m]);
@@ -176,23 +224,32 @@ impl SoilTable {
 
     /// Where `load` and `slip` fall on the axes.
     fn at(load: f64, slip: f64) -> At {
-        let (i, u) = uniform(
-            load.max(LOAD_MIN_N).ln(),
-            LOAD_MIN_N.ln(),
-            LOAD_MAX_N.ln(),
-            LOADS,
-        );
+        let (i, u) = load_axis(load);
         At { i, u, k: 0, w: 0.0 }.with_slip(slip)
     }
 
-    /// A [load][slip] ratio at slip node `k`, interpolated in load.
-    fn node(v: &[f64], a: At, k: usize) -> f64 {
-        lerp(v[a.i * SLIPS + k], v[(a.i + 1) * SLIPS + k], a.u)
+    /// Locates `load`, N, on this table (see [`LoadAt`]).
+    pub fn locate(&self, load: f64) -> LoadAt {
+        let a = Self::at(load, 0.0);
+        LoadAt {
+            load,
+            i: a.i,
+            u: a.u,
+            h0: self.node(a, SLIPS / 2)[THRUST],
+            h_sat: self.node(a, SLIPS - 1)[THRUST],
+            locked: self.locked_at(a),
+        }
     }
 
-    /// A [load][slip] ratio, interpolated in both.
-    fn read(v: &[f64], a: At) -> f64 {
-        lerp(Self::node(v, a, a.k), Self::node(v, a, a.k + 1), a.w)
+    /// The node at slip node `k`, interpolated in load.
+    fn node(&self, a: At, k: usize) -> Node {
+        let v = &self.nodes;
+        lerp_node(v[a.i * SLIPS + k], v[(a.i + 1) * SLIPS + k], a.u)
+    }
+
+    /// The node at `a`, interpolated in load and slip.
+    fn read(&self, a: At) -> Node {
+        lerp_node(self.node(a, a.k), self.node(a, a.k + 1), a.w)
     }
 
     /// The lateral force per load at `a` and side-slip sine `sin_beta`.
@@ -212,17 +269,17 @@ impl SoilTable {
 
     /// Sinkage, m, of a wheel under `load` N at `slip`.
     pub fn sinkage(&self, load: f64, slip: f64) -> f64 {
-        Self::read(&self.sinkage, Self::at(load, slip))
+        self.read(Self::at(load, slip))[SINKAGE]
     }
 
     /// Thrust, N.
     pub fn thrust(&self, load: f64, slip: f64) -> f64 {
-        Self::read(&self.thrust, Self::at(load, slip)) * load
+        self.read(Self::at(load, slip))[THRUST] * load
     }
 
     /// Compaction resistance, N.
     pub fn resistance(&self, load: f64, slip: f64) -> f64 {
-        Self::read(&self.resistance, Self::at(load, slip)) * load
+        self.read(Self::at(load, slip))[RESISTANCE] * load
     }
 
     /// Lateral force, N, at side-slip sine `sin_beta`.
@@ -235,7 +292,10 @@ impl SoilTable {
     pub fn max_pull(&self, load: f64) -> f64 {
         let a = Self::at(load, 0.0);
         (SLIPS / 2..SLIPS)
-            .map(|k| Self::node(&self.thrust, a, k) - Self::node(&self.resistance, a, k))
+            .map(|k| {
+                let n = self.node(a, k);
+                n[THRUST] - n[RESISTANCE]
+            })
             .fold(f64::NEG_INFINITY, f64::max)
             * load
     }
@@ -281,7 +341,18 @@ impl SoilTable {
         vt: f64,
         floor: f64,
     ) -> (TerrainParams, f64) {
-        let load = load.max(1e-6);
+        self.ground_at(self.locate(load), rim, vl, vt, floor)
+    }
+
+    /// [`SoilTable::ground`] with the load located already, on this table.
+    pub fn ground_at(
+        &self,
+        load: LoadAt,
+        rim: f64,
+        vl: f64,
+        vt: f64,
+        floor: f64,
+    ) -> (TerrainParams, f64) {
         let v_ref = rim.abs().max(vl.abs()).max(floor);
         let dir = if rim.abs() >= vl.abs() {
             rim.signum()
@@ -291,21 +362,28 @@ impl SoilTable {
         let slip = (dir * (rim - vl) / v_ref).clamp(-1.0, 1.0);
         // One logarithm and one pair of weights for every lookup: this
         // runs per wheel per step. All values per newton of load.
-        let a = Self::at(load, slip);
-        let [drag_long, drag_lat, _] = self.locked_at(a);
-        let h0 = Self::node(&self.thrust, a, SLIPS / 2);
+        let a = At {
+            i: load.i,
+            u: load.u,
+            k: 0,
+            w: 0.0,
+        }
+        .with_slip(slip);
+        let [drag_long, drag_lat, _] = load.locked;
+        let here = self.read(a);
+        let h0 = load.h0;
         let secant = if slip.abs() < SLIP_SECANT_MIN {
-            (Self::read(&self.thrust, a.with_slip(SLIP_SECANT_MIN)) - h0) / SLIP_SECANT_MIN
+            (self.read(a.with_slip(SLIP_SECANT_MIN))[THRUST] - h0) / SLIP_SECANT_MIN
         } else {
-            (Self::read(&self.thrust, a) - h0) / slip
+            (here[THRUST] - h0) / slip
         };
-        let speed = vl.hypot(vt);
+        let speed = (vl * vl + vt * vt).sqrt();
         let sin_beta = if speed > floor { vt.abs() / speed } else { 0.0 };
         let sb = sin_beta.max(SIN_BETA[1]);
-        let saturated = (Self::node(&self.thrust, a, SLIPS - 1) - h0).max(self.lateral_at(a, 1.0));
+        let saturated = (load.h_sat - h0).max(here[LATERAL_SAT]);
         let params = TerrainParams {
             mu: saturated,
-            rolling: (Self::read(&self.resistance, a) - h0).max(0.0),
+            rolling: (here[RESISTANCE] - h0).max(0.0),
             drag_long,
             drag_lat,
             cornering_stiffness: self.lateral_at(a, sb) / sb,
@@ -314,6 +392,6 @@ impl SoilTable {
         };
         // A rolling wheel's sinkage; a locked one's is the caller's to take
         // from `locked` (it knows whether the wheel is locked).
-        (params, Self::read(&self.sinkage, a))
+        (params, here[SINKAGE])
     }
 }

@@ -1,9 +1,12 @@
 //! Simulator speed: the real-time factor of fast lockstep mode (the agents'
 //! very cores and the physics in one process) for 1, 10 and 50 four-wheel
-//! robots driving to a goal. Beside it, the same world with the physics
-//! alone (no agents), the floor the cores add to; and for one robot the
-//! same run on a soil (lunar regolith in lunar gravity, the terramechanics
-//! contact read from its tables), timed in the same loop as the rigid one.
+//! robots driving to a goal 25 m away while turning half a circle (they
+//! drive the whole timed run: a parked robot would flatter the figure).
+//! Beside it, the same robots with the physics alone (no agents, every
+//! wheel rolling straight), the floor the cores add to; and for one robot
+//! the same run on a soil (lunar regolith in lunar gravity, the
+//! terramechanics contact read from its tables), timed in the same loop as
+//! the rigid one.
 
 use std::time::Instant;
 
@@ -24,7 +27,11 @@ fn sim_secs(n: usize) -> f64 {
     if n == 1 { 60.0 } else { 10.0 }
 }
 
-fn world(n: usize, terrain: Terrain) -> Result<FastSim> {
+/// Goal offset from each robot's start, m: at 0.5 m/s it takes some 52 s,
+/// so a 60 s run is driven, not parked.
+const GOAL_OFFSET_M: f64 = 18.0;
+
+fn world(n: usize, terrain: Terrain, goal: bool) -> Result<FastSim> {
     let path = crate::robot_file("square4");
     let model = RobotDescription::load_model(&path)
         .with_context(|| format!("loading {}", path.display()))?;
@@ -41,13 +48,13 @@ fn world(n: usize, terrain: Terrain) -> Result<FastSim> {
         let _ = r;
     }
     sim.run_for(0.2);
-    for r in 0..n {
+    for r in (0..n).filter(|_| goal) {
         let p = sim.robots[r].physics.pose;
         sim.command(
             r,
             Command::Goto(GotoCommand {
-                x: p.x + 5.0,
-                y: p.y + 5.0,
+                x: p.x + GOAL_OFFSET_M,
+                y: p.y + GOAL_OFFSET_M,
                 theta: 3.14,
             }),
         );
@@ -60,22 +67,20 @@ fn lunar() -> Terrain {
     Terrain::level(newheel_sim_agent::terrain::Preset::LunarRegolith)
 }
 
-/// Time this thread has spent on a CPU, s (`/proc/thread-self/schedstat`,
-/// ns resolution): what a run costs, whoever else shares the machine.
+/// Time this thread has spent on a CPU, s (`CLOCK_THREAD_CPUTIME_ID`,
+/// which the kernel brings up to date when read, to the nanosecond): what
+/// a run costs, whoever else shares the machine. `/proc/thread-self/
+/// schedstat`, read before, advances only at the scheduler's 4 ms tick
+/// here, so a 56 ms run read 1071× or 1000× by the tick alone.
 pub fn thread_cpu_s() -> f64 {
-    std::fs::read_to_string("/proc/thread-self/schedstat")
-        .ok()
-        .and_then(|s| {
-            s.split_whitespace()
-                .next()
-                .and_then(|v| v.parse::<f64>().ok())
-        })
-        .map_or(f64::NAN, |ns| ns * 1e-9)
+    use nix::time::{ClockId, clock_gettime};
+    clock_gettime(ClockId::CLOCK_THREAD_CPUTIME_ID)
+        .map_or(f64::NAN, |t| t.tv_sec() as f64 + t.tv_nsec() as f64 * 1e-9)
 }
 
 /// Real-time factors of one timed run: (wall clock, on-CPU time).
 fn time_agents(n: usize, terrain: Terrain) -> Result<(f64, f64)> {
-    let mut sim = world(n, terrain)?;
+    let mut sim = world(n, terrain, true)?;
     let (t0, c0) = (Instant::now(), thread_cpu_s());
     let secs = sim_secs(n);
     sim.run_for(secs);
@@ -86,10 +91,12 @@ fn time_agents(n: usize, terrain: Terrain) -> Result<(f64, f64)> {
 }
 
 fn time_physics(n: usize) -> Result<f64> {
-    let mut sim = world(n, Terrain::default())?;
+    // No goal: the wheels stand straight, and all roll at 0.4 m/s.
+    let mut sim = world(n, Terrain::default(), false)?;
     for sr in &mut sim.robots {
         for m in &mut sr.physics.modules {
             m.cmd.drive_speed = 0.4;
+            m.cmd.steer_rate = 0.0;
         }
     }
     let secs = sim_secs(n);
@@ -193,4 +200,28 @@ fn table_build_ms() -> f64 {
     let ms = (thread_cpu_s() - c0) * 1e3;
     std::hint::black_box(t);
     ms
+}
+
+#[cfg(test)]
+mod tests {
+    use super::thread_cpu_s;
+
+    /// Regression: the bench read its CPU time from
+    /// `/proc/thread-self/schedstat`, which here advanced in 4 ms ticks, so
+    /// one robot's 60 s run (some 36–56 ms of CPU) read 1071×, 1154× or
+    /// 1250× by the tick alone.
+    #[test]
+    fn the_cpu_clock_is_finer_than_the_scheduler_tick() {
+        let c0 = thread_cpu_s();
+        assert!(c0.is_finite() && c0 > 0.0, "{c0}");
+        let mut c1 = c0;
+        for _ in 0..10_000_000 {
+            c1 = thread_cpu_s();
+            if c1 != c0 {
+                break;
+            }
+        }
+        assert!(c1 > c0, "the clock never moved");
+        assert!(c1 - c0 < 1e-3, "the clock stepped by {} s", c1 - c0);
+    }
 }
