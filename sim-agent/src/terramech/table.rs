@@ -154,6 +154,11 @@ struct At {
 }
 
 impl At {
+    /// Load cell `i`, weight `u`, at `slip`.
+    fn new((i, u): (usize, f64), slip: f64) -> At {
+        At { i, u, k: 0, w: 0.0 }.with_slip(slip)
+    }
+
     /// The same load at another slip.
     fn with_slip(self, slip: f64) -> At {
         let (k, w) = uniform(slip, -1.0, 1.0, SLIPS);
@@ -224,8 +229,7 @@ impl SoilTable {
 
     /// Where `load` and `slip` fall on the axes.
     fn at(load: f64, slip: f64) -> At {
-        let (i, u) = load_axis(load);
-        At { i, u, k: 0, w: 0.0 }.with_slip(slip)
+        At::new(load_axis(load), slip)
     }
 
     /// Locates `load`, N, on this table (see [`LoadAt`]).
@@ -360,15 +364,10 @@ impl SoilTable {
             vl.signum()
         };
         let slip = (dir * (rim - vl) / v_ref).clamp(-1.0, 1.0);
-        // One logarithm and one pair of weights for every lookup: this
-        // runs per wheel per step. All values per newton of load.
-        let a = At {
-            i: load.i,
-            u: load.u,
-            k: 0,
-            w: 0.0,
-        }
-        .with_slip(slip);
+        // The load located once while it holds, one pair of slip weights
+        // for every lookup: this runs per wheel per step. All values per
+        // newton of load.
+        let a = At::new((load.i, load.u), slip);
         let [drag_long, drag_lat, _] = load.locked;
         let here = self.read(a);
         let h0 = load.h0;
