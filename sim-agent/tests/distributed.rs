@@ -44,7 +44,11 @@ async fn omni_4_distributed_ends_where_fast_mode_does() {
         fast.final_pose,
         dist.final_pose
     );
-    assert_eq!(dist.modes, fast.modes);
+    assert_eq!(
+        dist.modes, fast.modes,
+        "detections over the network: {:?}",
+        dist.detections
+    );
     assert!(trace.samples.len() > 100);
     // Recorded over Zenoh: every channel, closed cleanly.
     let rec = newheel_formats::record::Recording::open(opts.record.as_ref().unwrap()).unwrap();

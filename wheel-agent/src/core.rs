@@ -455,6 +455,9 @@ impl WheelCore {
             }
         };
         self.cmd_seq += 1;
+        if let Some(d) = &mut self.detectors {
+            d.commanded(now, &o);
+        }
         self.last_output = o;
         out.push(WheelAction::Actuate(LocalController::command(
             &o,

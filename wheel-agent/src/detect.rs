@@ -6,15 +6,18 @@
 //!
 //! | detector | signal | fires when (defaults) | classified |
 //! |---|---|---|---|
-//! | steer tracking | measured ÷ expected steering travel while a rate ≥ 0.05 rad/s is commanded (expected: the command through the motor's first-order response, 30 ms, over the hardware's own time between fresh readings; readings more than 0.1 s apart restart it) | ratio < 0.3 in two windows in a row, each ≥ 0.1 s and ≥ 0.02 rad expected | steer |
+//! | steer tracking | measured ÷ expected steering travel while a rate ≥ 0.05 rad/s is commanded on average (expected: the commands as sent, each through the motor's first-order response, 30 ms, from when it was sent to the next, scaled to the hardware's own time between fresh readings; readings more than 0.1 s apart restart it) | ratio < 0.3 in two windows in a row, each ≥ 0.1 s and ≥ 0.02 rad expected | steer |
 //! | drive stall | current while the drive is commanded ≥ 0.1 m/s and the rim turns at < 30 % of it | ≥ 60 % of stall current for 0.1 s | drive |
 //! | drive runaway | rim speed minus the speed a healthy drive would have (the command through its first-order response, 50 ms, within its acceleration limit) | beyond max(0.25 m/s, 50 %) faster or the wrong way, for 0.1 s | drive |
 //! | sensor dropout | age of the newest changed reading; non-finite values | no fresh reading for 0.25 s: both, until readings have been fresh again for 0.5 s (the one detection that does not latch); a non-finite angle or speed for 0.04 s: steer or drive | both / steer / drive |
 //!
-//! The command side of each comparison is the command sent at the
-//! previous step, the one the motors have been following since. Steering
-//! and drive detectors run only while a setpoint is live (a holding wheel
-//! is told to stand still, which a stuck actuator also does).
+//! The command side of each comparison is what healthy motors make of the
+//! commands as they were sent ([`Detectors::commanded`]): a wheel commands
+//! on every reading and again on every setpoint, and a setpoint that lands
+//! just before a reading has acted for a sliver of the interval, not all
+//! of it. Steering and drive detectors run only while a setpoint is live
+//! (a holding wheel is told to stand still, which a stuck actuator also
+//! does).
 
 use newheel_core::geom::wrap_angle;
 use newheel_schemas::{
@@ -22,6 +25,9 @@ use newheel_schemas::{
 };
 
 use crate::controller::ControlOutput;
+
+mod response;
+use response::{Motors, Response};
 
 /// Thresholds and persistence times. SI units.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -139,7 +145,9 @@ pub struct Inputs<'a> {
     pub now: f64,
     /// The newest reading.
     pub sensors: &'a SensorReading,
-    /// The output of the previous control step (what the motors follow).
+    /// The output of the previous control step (the newest command: its
+    /// holding flag and tracking error; what the motors made of all the
+    /// commands is [`Detectors::commanded`]'s).
     pub applied: &'a ControlOutput,
     /// The flags already raised (a detector for a failed actuator rests).
     pub failures: FailureFlags,
@@ -157,19 +165,14 @@ pub struct Detectors {
     runaway: Persist,
     bad_angle: Persist,
     bad_speed: Persist,
-    /// The steering rate a healthy motor would have now, rad/s.
-    model_rate: f64,
-    /// The rim speed a healthy drive would have now, m/s (`None` until
-    /// first seen).
-    model_speed: Option<f64>,
+    /// What healthy motors made of the commands sent.
+    response: Response,
     /// The readings are stale (a dropout is in progress).
     stale: bool,
     /// When the readings last became fresh again after a dropout, s.
     recovered_at: Option<f64>,
     /// (seq, stamp, wheel time) of the newest reading that changed.
     fresh: Option<(u64, f64, f64)>,
-    /// Wheel time of the previous step, s.
-    last: Option<f64>,
     /// The newest fresh reading the steering was judged on: (wheel time,
     /// hardware stamp, angle).
     last_fresh: Option<(f64, f64, f64)>,
@@ -187,12 +190,10 @@ impl Detectors {
             runaway: Persist::default(),
             bad_angle: Persist::default(),
             bad_speed: Persist::default(),
-            model_rate: 0.0,
-            model_speed: None,
+            response: Response::default(),
             stale: false,
             recovered_at: None,
             fresh: None,
-            last: None,
             last_fresh: None,
         }
     }
@@ -216,10 +217,28 @@ impl Detectors {
         self.limits.max_drive_force * self.limits.radius / self.cfg.torque_constant
     }
 
+    /// A command sent to the motors at wheel time `now` s: every control
+    /// step's, the ones a setpoint triggers between readings included.
+    /// What the motors are expected to do follows each from its time.
+    pub fn commanded(&mut self, now: f64, o: &ControlOutput) {
+        let m = self.motors();
+        self.response.command(now, o.steer_rate, o.drive_speed, &m);
+    }
+
+    fn motors(&self) -> Motors {
+        Motors {
+            steer_tau_s: self.cfg.steer_tau_s,
+            drive_tau_s: self.cfg.drive_tau_s,
+            max_accel: self.limits.max_accel,
+        }
+    }
+
     /// One step; appends what fired to `out`.
     pub fn step(&mut self, i: Inputs<'_>, out: &mut Vec<Detection>) {
         let s = i.sensors;
         let now = i.now;
+        let m = self.motors();
+        self.response.advance(now, &m);
         let (steer_ok, drive_ok) = (
             !i.failures.steer_failed && !self.limits.passive,
             !i.failures.drive_failed && !self.limits.passive,
@@ -238,7 +257,6 @@ impl Detectors {
         }
         self.nonfinite_step(s, now, steer_ok, drive_ok, out);
         let live = !i.applied.holding;
-        let last = self.last.replace(now);
         if !(s.steer_angle.is_finite() && s.wheel_speed.is_finite()) {
             self.steer = None;
             self.last_fresh = None;
@@ -252,20 +270,10 @@ impl Detectors {
         } else {
             self.last_fresh = None;
             self.steer = None;
-            self.model_rate = 0.0;
+            self.response.rest_steer();
         }
         // The healthy drive's speed follows every command, live or not.
-        let dt = last.map_or(0.0, |t0| (i.now - t0).max(0.0));
-        let model = match self.model_speed {
-            Some(m) => {
-                let u = i.applied.drive_speed;
-                let decay = (-dt / self.cfg.drive_tau_s.max(1e-6)).exp();
-                let step = self.limits.max_accel * dt;
-                m + ((u - m) * (1.0 - decay)).clamp(-step, step)
-            }
-            None => s.wheel_speed,
-        };
-        self.model_speed = Some(model);
+        let model = *self.response.drive_speed.get_or_insert(s.wheel_speed);
         if drive_ok && live {
             self.drive_step(&i, model, out);
         } else {
@@ -355,35 +363,35 @@ impl Detectors {
         out: &mut Vec<Detection>,
     ) {
         let cfg = self.cfg;
-        let u = i.applied.steer_rate;
+        let (travel, commanded) = self.response.take_steer();
         let Some((t0, stamp0, a0)) = previous.filter(|(t0, _, a0)| i.now > *t0 && a0.is_finite())
         else {
             self.steer = None;
-            self.model_rate = 0.0;
+            self.response.rest_steer();
             return;
         };
         // Readings this far apart mean the loop ran blind (a starved or
         // stalled link to the motors): what it commanded meanwhile was
         // never seen acting, so the judgement starts afresh.
-        if i.now - t0 > cfg.steer_gap_s {
+        let own = i.now - t0;
+        if own > cfg.steer_gap_s {
             self.steer = None;
             self.steer_failed_windows = (0, 0.0);
             return;
         }
-        // The travel a healthy motor makes between the two readings, on
-        // the hardware's own clock (a motor that reports late moved in its
-        // own time, not in ours), never longer than our own interval: its
-        // rate follows the command first-order (exact discretisation), so
-        // a reversal or a step is expected to lag, not blamed for it.
-        let dt = (i.sensors.stamp - stamp0).clamp(0.0, i.now - t0);
+        // The travel a healthy motor made of the commands since the last
+        // reading (each from when it was sent, its rate following
+        // first-order, so a reversal or a step is expected to lag, not
+        // blamed for it), at the pace of the hardware's own clock: a motor
+        // that reports late moved in its own time, not in ours, and never
+        // longer than our own interval.
+        let dt = (i.sensors.stamp - stamp0).clamp(0.0, own);
         if dt == 0.0 {
             return;
         }
-        let decay = (-dt / cfg.steer_tau_s.max(1e-6)).exp();
-        let expected = u * dt + (self.model_rate - u) * cfg.steer_tau_s * (1.0 - decay);
-        self.model_rate = u + (self.model_rate - u) * decay;
-        let judged =
-            u.abs() >= cfg.steer_min_rate && i.applied.steer_error.abs() >= cfg.steer_min_error;
+        let expected = travel * (dt / own);
+        let judged = (commanded / own).abs() >= cfg.steer_min_rate
+            && i.applied.steer_error.abs() >= cfg.steer_min_error;
         let sign = expected.signum();
         if !judged || expected == 0.0 {
             self.steer = None;

@@ -13,8 +13,8 @@ fn out(steer_rate: f64, steer_error: f64, drive: f64) -> ControlOutput {
 }
 
 /// Runs `n` steps of a fake module; `reading(k)` gives step k's reading
-/// and `applied(k)` the previous command. Returns the first detection
-/// and its step.
+/// and `applied(k)` the previous command (sent at step k − 1, followed
+/// since). Returns the first detection and its step.
 fn run(
     n: usize,
     mut reading: impl FnMut(usize) -> SensorReading,
@@ -25,6 +25,9 @@ fn run(
     for k in 0..n {
         let s = reading(k);
         let a = applied(k);
+        if k > 0 {
+            d.commanded((k - 1) as f64 * DT, &a);
+        }
         d.step(
             Inputs {
                 now: k as f64 * DT,
@@ -84,11 +87,12 @@ fn a_healthy_motor_reversing_is_not_flagged() {
         angles.push(angle);
     }
     let mut d = Detectors::new(DetectorConfig::default(), WheelLimits::default());
-    d.model_rate = -2.0;
+    d.response.steer_rate = -2.0;
     let mut found = Vec::new();
     for (k, a) in angles.iter().enumerate() {
         let s = reading(k, *a, 0.0, 0.0);
         let o = out(2.1, 0.05, 0.0);
+        d.commanded(k as f64 * DT, &o);
         d.step(
             Inputs {
                 now: k as f64 * DT,
@@ -288,4 +292,71 @@ fn a_stuck_motor_reported_in_bursts_is_still_flagged() {
     let (k, d) = hit.expect("detected");
     assert_eq!(d.evidence.detector, Detector::SteerTracking);
     assert!(k as f64 * DT <= 0.3, "took {} s", k as f64 * DT);
+}
+
+/// A healthy or stuck first-order steering motor under commands sent both
+/// on each 20 ms reading (`tick`) and `late` s after it (a setpoint's),
+/// integrated at 1 ms; returns the first detection and its time.
+fn tick_and_setpoint_commands(
+    healthy: bool,
+    late: f64,
+    tick: f64,
+    setpoint: f64,
+) -> Option<(f64, Detection)> {
+    let tau = 0.03;
+    let mut d = Detectors::new(DetectorConfig::default(), WheelLimits::default());
+    let (mut rate, mut angle, mut u) = (0.0_f64, 0.0_f64, 0.0_f64);
+    let mut found = Vec::new();
+    for k in 0..100_u32 {
+        let t = f64::from(k) * DT;
+        let s = reading(k as usize, wrap_angle(angle), 0.0, 0.0);
+        let previous = out(u, 0.1, 0.0);
+        d.step(
+            Inputs {
+                now: t,
+                sensors: &s,
+                applied: &previous,
+                failures: FailureFlags::HEALTHY,
+            },
+            &mut found,
+        );
+        if let Some(f) = found.first() {
+            return Some((t, *f));
+        }
+        d.commanded(t, &out(tick, 0.1, 0.0));
+        d.commanded(t + late, &out(setpoint, 0.1, 0.0));
+        for ms in 0..20 {
+            u = if f64::from(ms) * 1e-3 < late {
+                tick
+            } else {
+                setpoint
+            };
+            if healthy {
+                rate += (u - rate) * (1e-3 / tau);
+                angle += rate * 1e-3;
+            }
+        }
+    }
+    None
+}
+
+/// Regression (CI, issue 19: a healthy omni-4 run over Zenoh flagged w1's
+/// steering, ratio 0.19 for 400 ms, mode omni → ackermann): the wheel
+/// commands on every reading and again on every setpoint, and its
+/// setpoints landed 18 ms into each 20 ms interval. The detector judged
+/// the whole interval by the newest command, which had acted for 2 ms of
+/// it and often the other way.
+#[test]
+fn a_setpoints_command_just_before_a_reading_is_judged_for_the_time_it_acted() {
+    for (late, tick, setpoint) in [(0.018, 0.6, -0.4), (0.018, -0.8, 0.05), (0.002, 0.5, -0.5)] {
+        let hit = tick_and_setpoint_commands(true, late, tick, setpoint);
+        assert_eq!(hit, None, "healthy, {late} s late, {tick} then {setpoint}");
+    }
+    // The same commands on a stuck motor are still a steering failure.
+    let (t, d) = tick_and_setpoint_commands(false, 0.018, 0.6, -0.4).expect("stuck: detected");
+    assert_eq!(
+        (d.kind, d.evidence.detector),
+        (FailureKind::Steer, Detector::SteerTracking)
+    );
+    assert!(t <= 0.3, "took {t} s");
 }
