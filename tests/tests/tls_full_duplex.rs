@@ -14,7 +14,7 @@
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use newheel_net::{listening_locators, open_with_config};
 use newheel_tests::net::within;
@@ -116,13 +116,14 @@ async fn a_tls_link_carrying_traffic_both_ways_does_not_corrupt_its_connection()
     let (_sub_a, at_a) = count(&a, "duplex/b2a").await;
     let (_sub_b, at_b) = count(&b, "duplex/a2b").await;
     // Both subscribers are known on both sides before the flood starts.
-    let start = Instant::now();
-    while at_a.load(Ordering::Relaxed) == 0 || at_b.load(Ordering::Relaxed) == 0 {
-        assert!(start.elapsed() < LIMIT, "no message crossed the link");
-        a.put("duplex/a2b", vec![0_u8]).await.unwrap();
-        b.put("duplex/b2a", vec![0_u8]).await.unwrap();
-        tokio::time::sleep(Duration::from_millis(20)).await;
-    }
+    let seen = async {
+        while at_a.load(Ordering::Relaxed) == 0 || at_b.load(Ordering::Relaxed) == 0 {
+            a.put("duplex/a2b", vec![0_u8]).await.unwrap();
+            b.put("duplex/b2a", vec![0_u8]).await.unwrap();
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    };
+    within("a first message each way", seen).await;
     let (ab, ba) = (at_b.load(Ordering::Relaxed), at_a.load(Ordering::Relaxed));
     let (to_b, to_a) = (
         tokio::spawn(flood(a.clone(), "duplex/a2b")),
@@ -135,17 +136,21 @@ async fn a_tls_link_carrying_traffic_both_ways_does_not_corrupt_its_connection()
     both.1.unwrap();
     // Blocking congestion control: every message arrives, in both
     // directions, over the one link.
-    let start = Instant::now();
-    while at_b.load(Ordering::Relaxed) < ab + MESSAGES
-        || at_a.load(Ordering::Relaxed) < ba + MESSAGES
-    {
-        assert!(
-            start.elapsed() < LIMIT,
-            "a to b {} of {MESSAGES}, b to a {} of {MESSAGES}",
+    let arrived = || {
+        (
             at_b.load(Ordering::Relaxed) - ab,
-            at_a.load(Ordering::Relaxed) - ba
-        );
-        tokio::time::sleep(Duration::from_millis(20)).await;
+            at_a.load(Ordering::Relaxed) - ba,
+        )
+    };
+    let all = async {
+        // (At least: a first-message probe may still have been in flight.)
+        while arrived().0 < MESSAGES || arrived().1 < MESSAGES {
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    };
+    if tokio::time::timeout(LIMIT, all).await.is_err() {
+        let (to_b, to_a) = arrived();
+        panic!("a to b {to_b} of {MESSAGES}, b to a {to_a} of {MESSAGES}: the link dropped");
     }
     b.close().await.unwrap();
     a.close().await.unwrap();

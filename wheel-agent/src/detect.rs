@@ -8,7 +8,7 @@
 //! |---|---|---|---|
 //! | steer tracking | measured ÷ expected steering travel while a rate ≥ 0.05 rad/s is commanded on average (expected: the commands as sent, each through the motor's first-order response, 30 ms, from when it was sent to the next, scaled to the hardware's own time between fresh readings; readings more than 0.1 s apart restart it) | ratio < 0.3 in two windows in a row, each ≥ 0.1 s and ≥ 0.02 rad expected | steer |
 //! | drive stall | current while the drive is commanded ≥ 0.1 m/s and the rim turns at < 30 % of it | ≥ 60 % of stall current for 0.1 s | drive |
-//! | drive runaway | rim speed minus the speed a healthy drive would have (the command through its first-order response, 50 ms, within its acceleration limit) | beyond max(0.25 m/s, 50 %) faster or the wrong way, for 0.1 s | drive |
+//! | drive runaway | rim speed minus the speed a healthy drive would have (the commands as sent, each through its first-order response, 50 ms, within its acceleration limit) | beyond max(0.25 m/s, 50 %) faster or the wrong way, for 0.1 s | drive |
 //! | sensor dropout | age of the newest changed reading; non-finite values | no fresh reading for 0.25 s: both, until readings have been fresh again for 0.5 s (the one detection that does not latch); a non-finite angle or speed for 0.04 s: steer or drive | both / steer / drive |
 //!
 //! The command side of each comparison is what healthy motors make of the
