@@ -10,10 +10,7 @@
 use std::path::Path;
 use std::time::Duration;
 
-use newheel_net::{
-    Mode, ZenohArgs, decode_sample, encode_payload, listening_locators, open_session,
-    open_with_config,
-};
+use newheel_net::{Mode, ZenohArgs, decode_sample, encode_payload, open_session, open_with_config};
 use newheel_schemas::{
     Command, CommandReply, DriveCommand, InstanceId, Pose2, RobotId, WheelId, WheelState,
     WireFormat, keys,
@@ -23,7 +20,7 @@ use newheel_tests::repo_root;
 
 #[path = "common/tls.rs"]
 mod tls;
-use tls::{certificates, pw, scratch};
+use tls::{certificates, pw, scratch, tls_endpoint};
 use zenoh::Session;
 
 const ROBOT: &str = "rover";
@@ -53,7 +50,7 @@ async fn router(dir: &Path) -> (Session, String) {
     let s = |p: &str| serde_json::to_string(dir.join(p).to_str().unwrap()).unwrap();
     for (key, value) in [
         ("listen/endpoints", r#"["tls/127.0.0.1:0"]"#.to_owned()),
-        // For listening_locators on the router's own session.
+        // For tls_endpoint (the listener locators) on the router's own session.
         (
             "adminspace",
             "{ enabled: true, permissions: { read: true, write: false } }".to_owned(),
@@ -72,12 +69,7 @@ async fn router(dir: &Path) -> (Session, String) {
     let session = within("opening the router", open_with_config(config))
         .await
         .expect("router session");
-    let endpoint = within("router locators", listening_locators(&session))
-        .await
-        .unwrap()
-        .into_iter()
-        .find(|l| l.starts_with("tls/127.0.0.1:"))
-        .expect("a loopback tls locator");
+    let endpoint = tls_endpoint(&session).await;
     (session, endpoint)
 }
 

@@ -11,10 +11,7 @@
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use newheel_net::{
-    Mode, ZenohArgs, decode_sample, encode_payload, listening_locators, open_session,
-    open_with_config,
-};
+use newheel_net::{Mode, ZenohArgs, decode_sample, encode_payload, open_session, open_with_config};
 use newheel_schemas::{
     Command, CommandReply, DriveCommand, InstanceId, Pose2, RobotId, WheelId, WheelState,
     WireFormat, keys,
@@ -25,7 +22,7 @@ use zenoh::Session;
 
 #[path = "common/tls.rs"]
 mod tls;
-use tls::{certificates, json_path, pw, scratch};
+use tls::{certificates, json_path, pw, scratch, tls_endpoint};
 
 const FLEET: &str = r#"
 [[robots]]
@@ -101,12 +98,7 @@ async fn router(config: &Path, mtls: bool) -> (Session, String) {
     let session = within("opening the router", open_with_config(config))
         .await
         .expect("router session");
-    let endpoint = within("router locators", listening_locators(&session))
-        .await
-        .unwrap()
-        .into_iter()
-        .find(|l| l.starts_with("tls/127.0.0.1:"))
-        .expect("a loopback tls locator");
+    let endpoint = tls_endpoint(&session).await;
     (session, endpoint)
 }
 

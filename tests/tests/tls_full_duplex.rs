@@ -16,14 +16,14 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
-use newheel_net::{listening_locators, open_with_config};
+use newheel_net::open_with_config;
 use newheel_tests::net::within;
 use zenoh::Session;
 use zenoh::qos::CongestionControl;
 
 #[path = "common/tls.rs"]
 mod tls;
-use tls::{certificates, scratch};
+use tls::{certificates, scratch, tls_endpoint};
 
 /// Messages each side sends, bytes each, and the most time it may take.
 const MESSAGES: u64 = 20_000;
@@ -95,12 +95,7 @@ async fn a_tls_link_carrying_traffic_both_ways_does_not_corrupt_its_connection()
     let a = within("opening the listener", open_with_config(config(&listen)))
         .await
         .unwrap();
-    let endpoint = within("its locators", listening_locators(&a))
-        .await
-        .unwrap()
-        .into_iter()
-        .find(|l| l.starts_with("tls/127.0.0.1:"))
-        .expect("a loopback tls locator");
+    let endpoint = tls_endpoint(&a).await;
     let mut connect = vec![
         ("mode", "\"client\"".to_owned()),
         (

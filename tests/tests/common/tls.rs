@@ -1,11 +1,14 @@
 //! What the TLS tests share (access_control.rs, fleet_acl.rs): a scratch
 //! directory, a CA with a router certificate for 127.0.0.1, client
-//! certificates by common name (mTLS), and per-test passwords.
+//! certificates by common name (mTLS), per-test passwords, and the
+//! endpoint a port-0 TLS listener got.
 
 // Each test binary uses part of it.
 #![allow(dead_code)]
 use std::path::{Path, PathBuf};
 
+use newheel_net::listening_locators;
+use newheel_tests::net::within;
 use rcgen::{BasicConstraints, CertificateParams, DnType, IsCa, Issuer, KeyPair};
 
 /// A fresh directory for one test's certificates and dictionary.
@@ -54,4 +57,14 @@ pub fn pw(user: &str) -> String {
 /// A path as a JSON string, for a `--cfg`-style override.
 pub fn json_path(dir: &Path, file: &str) -> String {
     serde_json::to_string(dir.join(file).to_str().unwrap()).unwrap()
+}
+
+/// The loopback TLS endpoint `session` listens on (it asked for port 0).
+pub async fn tls_endpoint(session: &zenoh::Session) -> String {
+    within("the listener's locators", listening_locators(session))
+        .await
+        .unwrap()
+        .into_iter()
+        .find(|l| l.starts_with("tls/127.0.0.1:"))
+        .expect("a loopback tls locator")
 }
